@@ -40,6 +40,8 @@ __all__ = [
     "build_pointnet",
     "PointNetSegmenter",
     "regions_from_labels",
+    "propagate_labels",
+    "upsample_labels",
 ]
 
 log = logging.getLogger(__name__)
@@ -201,19 +203,34 @@ def regions_from_labels(
     depth_m: NDArray[np.floating],
     min_cells: int = 4,
     rel_jump: float = 0.06,
+    outline: str = "depth",
+    color: NDArray[np.uint8] | None = None,
+    cut_jumps: bool = True,
+    merge_parts: bool = True,
 ) -> list[Region]:
     """Turn per-point labels into object regions projected to full-resolution image masks.
 
     Interior object points are grouped into connected components (cut at depth jumps);
-    boundary points join the adjacent component of nearest depth. Each full-resolution
-    pixel then takes the label of the one of its four surrounding grid points whose depth
-    is closest to its own (edge-aware upsampling), if that depth is within ``rel_jump``.
+    boundary points join the adjacent component of nearest depth. The components are then
+    drawn at full resolution, by one of two ``outline`` methods:
+
+    * ``"depth"`` (default): the interior object points seed their component and the
+      background points seed "background"; :func:`propagate_labels` grows the seeds over
+      the full-resolution depth image, stopping at depth jumps. PointNet decides what is
+      object, background or boundary; the depth image gives the exact outline, and missing
+      depth pixels at the edges are filled from their neighbours.
+    * ``"grid"``: each pixel takes the label of the one of its four surrounding grid points
+      whose depth is closest to its own, if within ``rel_jump`` (outlines follow the grid).
     """
+    from scipy import ndimage
+
+    if outline not in ("depth", "grid"):
+        raise InputError(f"outline must be 'depth' or 'grid', got {outline!r}")
     gh, gw = sample.valid.shape
     lab = np.asarray(labels).reshape(gh, gw)
     valid = sample.valid
     gdepth = sample.depth_m
-    comp = _components((lab == OBJECT) & valid, gdepth, rel_jump)
+    comp = _components((lab == OBJECT) & valid, gdepth, rel_jump if cut_jumps else 1e9)
     # boundary cells join the 4-neighbour component of closest depth (two sweeps)
     bnd = (lab == BOUNDARY) & valid
     pad_c = np.pad(comp, 1, constant_values=-1)
@@ -243,16 +260,89 @@ def regions_from_labels(
     n = int(keep.sum())
     if n == 0:
         return []
-    full = upsample_labels(comp, gdepth, np.asarray(depth_m, dtype=np.float32), rel_jump)
+    depth = np.asarray(depth_m, dtype=np.float32)
+    if outline == "grid":
+        full = upsample_labels(comp, gdepth, depth, rel_jump)
+    else:
+        seeds = np.full(depth.shape, -1, dtype=np.int32)
+        gv, gu = sample.pixels_vu[..., 0], sample.pixels_vu[..., 1]
+        obj_seed = (lab == OBJECT) & (comp >= 0)
+        seeds[gv[obj_seed], gu[obj_seed]] = comp[obj_seed]
+        bg_seed = (lab == BACKGROUND) & valid
+        seeds[gv[bg_seed], gu[bg_seed]] = n  # one "background" label
+        cell = max(depth.shape[0] / gh, depth.shape[1] / gw)
+        full = propagate_labels(seeds, depth, color, rel_jump, max_cost=6.0 * cell)
+        full = np.where(full < n, full, -1)
+        if merge_parts:
+            near_bnd = np.zeros(depth.shape, dtype=bool)
+            bnd_seed = lab == BOUNDARY
+            near_bnd[gv[bnd_seed], gu[bnd_seed]] = True
+            r = int(np.ceil(cell))
+            near_bnd = ndimage.binary_dilation(near_bnd, np.ones((2 * r + 1, 2 * r + 1), dtype=bool))
+            root = merge_touching(full, n, depth, near_bnd, rel_jump)
+            full = np.where(full >= 0, root[np.maximum(full, 0)], -1)
+            comp = np.where(comp >= 0, root[np.maximum(comp, 0)], -1)
     pobj = np.asarray(probs_object).reshape(gh, gw)
     regions = []
     for k in range(n):
         cells = comp == k
         mask = full == k
-        if not mask.any():
+        if not mask.any() or not cells.any():
             continue
         regions.append(Region(mask, int(cells.sum()), float(pobj[cells].mean())))
     return regions
+
+
+def merge_touching(
+    full: NDArray[np.int32],
+    n: int,
+    depth: NDArray[np.float32],
+    separated: NDArray[np.bool_],
+    rel_jump: float,
+    min_contact: int = 4,
+) -> NDArray[np.int32]:
+    """Join labels that touch along a smooth surface where PointNet saw no boundary.
+
+    The sampling grid misses thin parts (chair legs, stool rungs), so one object can come
+    out as several grid components; grown to full resolution they meet along a
+    depth-continuous line. Two labels are joined when they share at least
+    ``min_contact`` such pixel pairs outside ``separated`` (the pixels near PointNet's
+    boundary points) and those are at least half of their contact. Returns the label each
+    of ``0..n-1`` maps to.
+    """
+    parent = np.arange(n, dtype=np.int32)
+    if n < 2:
+        return parent
+    H, W = full.shape
+    free: dict[tuple[int, int], int] = {}
+    total: dict[tuple[int, int], int] = {}
+    for dv, du in ((0, 1), (1, 0)):
+        la, lb = full[: H - dv, : W - du], full[dv:, du:]
+        za, zb = depth[: H - dv, : W - du], depth[dv:, du:]
+        touch = (la >= 0) & (lb >= 0) & (la != lb) & (np.abs(za - zb) <= rel_jump * np.minimum(za, zb) + 0.02)
+        if not touch.any():
+            continue
+        a, b = la[touch], lb[touch]
+        lo, hi = np.minimum(a, b).astype(np.int64), np.maximum(a, b).astype(np.int64)
+        sep = separated[: H - dv, : W - du][touch] | separated[dv:, du:][touch]
+        for key, cnt in zip(*np.unique(lo * n + hi, return_counts=True), strict=True):
+            total[(int(key) // n, int(key) % n)] = total.get((int(key) // n, int(key) % n), 0) + int(cnt)
+        fk = lo[~sep] * n + hi[~sep]
+        for key, cnt in zip(*np.unique(fk, return_counts=True), strict=True):
+            free[(int(key) // n, int(key) % n)] = free.get((int(key) // n, int(key) % n), 0) + int(cnt)
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = int(parent[x])
+        return x
+
+    for (a, b), f in free.items():
+        if f >= min_contact and 2 * f >= total[(a, b)]:
+            ra, rb = find(a), find(b)
+            if ra != rb:
+                parent[max(ra, rb)] = min(ra, rb)
+    return np.array([find(k) for k in range(n)], dtype=np.int32)
 
 
 def upsample_labels(
@@ -281,6 +371,71 @@ def upsample_labels(
             best_lab = np.where(better, lab, best_lab)
     ok = (depth > 0) & (best_d <= rel_jump * depth + 0.02)
     return np.where(ok, best_lab, -1).astype(np.int32)
+
+
+def propagate_labels(
+    seeds: NDArray[np.int32],
+    depth: NDArray[np.float32],
+    color: NDArray[np.uint8] | None,
+    rel_jump: float,
+    max_cost: float,
+    fill_missing_px: int = 3,
+) -> NDArray[np.int32]:
+    """Full-resolution labels grown from seed pixels over the depth image (geodesic flood fill).
+
+    Every pixel with depth takes the label of the seed nearest to it along the image, where
+    a step to a 4-neighbour costs 1 plus a penalty for the depth (and colour) difference,
+    and steps across a depth jump (``> rel_jump * z + 0.02`` m) are impossible. So a label
+    spreads over the smooth surface its seed lies on and stops at depth discontinuities or
+    where it meets another label; the outline follows the real depth edges at full
+    resolution. Pixels farther than ``max_cost`` from every seed stay -1. Pixels without a
+    depth measurement (the D435 drops pixels at edges) take the label of the nearest
+    labelled pixel within ``fill_missing_px`` pixels.
+
+    Args:
+        seeds: (H, W) label per pixel, >= 0 for seeds (any non-negative id), -1 elsewhere.
+        depth: (H, W) metres, 0 = missing.
+        color: optional (H, W, 3) image; colour differences add to the step cost.
+    """
+    from scipy import ndimage
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    H, W = depth.shape
+    z = np.asarray(depth, dtype=np.float32)
+    valid = (z > 0.05) & np.isfinite(z)
+    out = np.full((H, W), -1, dtype=np.int32)
+    src = np.flatnonzero((seeds.ravel() >= 0) & valid.ravel())
+    if src.size == 0:
+        return out
+    idx = np.arange(H * W).reshape(H, W)
+    rows, cols, wts = [], [], []
+    col = None if color is None else np.asarray(color, dtype=np.float32)
+    for dv, du in ((0, 1), (1, 0)):
+        za, zb = z[: H - dv, : W - du], z[dv:, du:]
+        zm = np.minimum(za, zb)
+        dz = np.abs(za - zb)
+        ok = valid[: H - dv, : W - du] & valid[dv:, du:] & (dz <= rel_jump * zm + 0.02)
+        # the depth penalty is relative to the sensor noise scale; a smooth surface costs ~1 per pixel
+        w = 1.0 + (dz / (0.01 + 0.01 * zm)) ** 2
+        if col is not None:
+            w = w + np.abs(col[: H - dv, : W - du] - col[dv:, du:]).sum(axis=-1) / 60.0
+        rows.append(idx[: H - dv, : W - du][ok])
+        cols.append(idx[dv:, du:][ok])
+        wts.append(w[ok])
+    g = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(H * W, H * W)).tocsr()
+    dist, _, source = dijkstra(g, directed=False, indices=src, min_only=True, return_predecessors=True, limit=max_cost)
+    reached = np.isfinite(dist) & (source >= 0)
+    flat = out.ravel()
+    flat[reached] = seeds.ravel()[source[reached]]
+    out = flat.reshape(H, W)
+    if fill_missing_px > 0:
+        has = out >= 0
+        if has.any() and not has.all():
+            d, (iv, iu) = ndimage.distance_transform_edt(~has, return_indices=True)
+            fill = ~valid & (d <= fill_missing_px)
+            out = np.where(fill, out[iv, iu], out)
+    return out
 
 
 class PointNetSegmenter:
@@ -340,10 +495,14 @@ class PointNetSegmenter:
         depth_m: NDArray[np.floating],
         K: CameraIntrinsics,
         T_base_camera: NDArray[np.floating],
+        outline: str = "depth",
     ) -> list[Region]:
-        """Alg. 1 lines 5-6: the object regions of one frame as full-resolution masks."""
+        """Alg. 1 lines 5-6: the object regions of one frame as full-resolution masks.
+
+        ``outline`` picks how grid labels become image masks (see :func:`regions_from_labels`).
+        """
         sample = sample_cloud(color, depth_m, K, T_base_camera, self.cfg.grid_w, self.cfg.grid_h)
         if not sample.valid.any():
             return []
         labels, pobj = self.predict(sample)
-        return regions_from_labels(labels, pobj, sample, depth_m)
+        return regions_from_labels(labels, pobj, sample, depth_m, outline=outline, color=color)
