@@ -94,7 +94,7 @@ def segment(seg, color, depth, K, T_base_camera, inst, outline: str):  # type: i
     oracle = outline.startswith("oracle-")
     method, *opts = outline.removeprefix("oracle-").split("+")
     gw, gh = (ORACLE_GRID if oracle and ORACLE_GRID else None) or (seg.cfg.grid_w, seg.cfg.grid_h)
-    s = sample_cloud(color, depth, K, T_base_camera, gw, gh)
+    s = sample_cloud(color, depth, K, T_base_camera, gw, gh, features=seg.cfg.features)
     if not s.valid.any():
         return []
     if oracle:

@@ -47,7 +47,11 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 BACKGROUND, OBJECT, BOUNDARY = 0, 1, 2
-N_FEATURES = 6  # x, y, z in base_link (metres), r, g, b in [0, 1]
+# Per-point input features. "xyzrgb": x, y, z in base_link (metres), r, g, b in [0, 1];
+# "xyzrgbne" adds the surface normal (unit, base_link; 0 where unknown) and the local
+# relative depth range (0 on smooth surfaces, towards 1 at depth edges).
+FEATURE_SETS = {"xyzrgb": 6, "xyzrgbne": 10}
+N_FEATURES = 6
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,11 @@ class PointNetConfig:
     n_classes: int = 3
     grid_w: int = 48
     grid_h: int = 36
+    features: str = "xyzrgb"
+
+    @property
+    def n_features(self) -> int:
+        return FEATURE_SETS[self.features]
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -67,12 +76,18 @@ class PointNetConfig:
             "n_classes": self.n_classes,
             "grid_w": self.grid_w,
             "grid_h": self.grid_h,
+            "features": self.features,
         }
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> PointNetConfig:
         return PointNetConfig(
-            tuple(d["shared"]), tuple(d["head"]), int(d["n_classes"]), int(d["grid_w"]), int(d["grid_h"])
+            tuple(d["shared"]),
+            tuple(d["head"]),
+            int(d["n_classes"]),
+            int(d["grid_w"]),
+            int(d["grid_h"]),
+            str(d.get("features", "xyzrgb")),
         )
 
 
@@ -101,8 +116,11 @@ def sample_cloud(
     grid_w: int,
     grid_h: int,
     rng: np.random.Generator | None = None,
+    features: str = "xyzrgb",
 ) -> PointCloudSample:
-    """Sample the depth image on a regular grid and build PointNet's input features."""
+    """Sample the depth image on a regular grid and build PointNet's input features (see ``FEATURE_SETS``)."""
+    if features not in FEATURE_SETS:
+        raise InputError(f"unknown PointNet feature set {features!r} (known: {', '.join(FEATURE_SETS)})")
     H, W = depth_m.shape
     if color.shape[:2] != (H, W):
         raise InputError(f"colour {color.shape[:2]} and depth {(H, W)} images differ in size")
@@ -117,7 +135,11 @@ def sample_cloud(
     T = np.asarray(T_base_camera, dtype=np.float64)
     pts = pts_cam @ T[:3, :3].T + T[:3, 3]
     rgb = color[vv, uu].reshape(-1, 3).astype(np.float32) / 255.0
-    feats = np.hstack([pts.astype(np.float32), rgb])
+    parts = [pts.astype(np.float32), rgb]
+    if features == "xyzrgbne":
+        n_cam, edge = _local_geometry(np.asarray(depth_m, dtype=np.float32), K, vv, uu)
+        parts += [(n_cam.reshape(-1, 3) @ T[:3, :3].T).astype(np.float32), edge.reshape(-1, 1)]
+    feats = np.hstack(parts)
     flat_valid = valid.ravel()
     if flat_valid.any() and not flat_valid.all():
         gen = rng if rng is not None else np.random.default_rng(0)
@@ -125,6 +147,46 @@ def sample_cloud(
         dst = np.flatnonzero(~flat_valid)
         feats[dst] = feats[gen.choice(src, size=dst.size)]
     return PointCloudSample(feats, valid, vu, np.where(valid, d, 0.0).astype(np.float32))
+
+
+def _local_geometry(
+    depth: NDArray[np.float32], K: CameraIntrinsics, vv: NDArray[np.int64], uu: NDArray[np.int64], k: int = 2
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Surface normal (camera frame, facing the camera) and relative depth range at the given pixels.
+
+    The normal is the cross product of central differences (``k`` pixels) of the
+    back-projected points, smoothed over 5x5 valid pixels; it is 0 where a neighbour has no
+    depth or lies across a depth jump. The range is ``(max - min) / z`` of the depth in a
+    (2k+1)^2 window, clipped to [0, 1].
+    """
+    from scipy import ndimage
+
+    H, W = depth.shape
+    valid = (depth > 0.05) & np.isfinite(depth)
+    z = np.where(valid, depth, 0.0).astype(np.float32)
+    v_idx, u_idx = np.mgrid[0:H, 0:W].astype(np.float32)
+    P = np.stack([(u_idx - K.cx) * z / K.fx, (v_idx - K.cy) * z / K.fy, z], axis=-1)
+    wsum = ndimage.uniform_filter(valid.astype(np.float32), 5)
+    Ps = ndimage.uniform_filter(P, (5, 5, 1)) / np.maximum(wsum, 1e-6)[..., None]
+    zr_max = ndimage.maximum_filter(z, 2 * k + 1)
+    zr_min = ndimage.minimum_filter(np.where(valid, z, np.inf), 2 * k + 1)
+    edge = np.clip((zr_max - zr_min) / np.maximum(z, 1e-3), 0.0, 1.0)
+    edge = np.where(valid & np.isfinite(edge), edge, 1.0).astype(np.float32)
+    vp, vm = np.clip(vv + k, 0, H - 1), np.clip(vv - k, 0, H - 1)
+    up, um = np.clip(uu + k, 0, W - 1), np.clip(uu - k, 0, W - 1)
+    du = Ps[vv, up] - Ps[vv, um]
+    dv = Ps[vp, uu] - Ps[vm, uu]
+    n = np.cross(du, dv)
+    norm = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = n / np.maximum(norm, 1e-9)
+    facing = np.sum(n * P[vv, uu], axis=-1, keepdims=True) > 0
+    n = np.where(facing, -n, n)
+    ok = (
+        valid[vv, uu] & valid[vp, uu] & valid[vm, uu] & valid[vv, up] & valid[vv, um]
+        & (edge[vv, uu] < 0.1) & (norm[..., 0] > 0)
+    )
+    n = np.where(ok[..., None], n, 0.0).astype(np.float32)
+    return n, edge[vv, uu]
 
 
 def build_pointnet(cfg: PointNetConfig) -> torch.nn.Module:
@@ -139,7 +201,7 @@ def build_pointnet(cfg: PointNetConfig) -> torch.nn.Module:
         def __init__(self) -> None:
             super().__init__()
             layers: list[nn.Module] = []
-            c_in = N_FEATURES
+            c_in = cfg.n_features
             for c in cfg.shared:
                 layers.append(nn.Sequential(nn.Conv1d(c_in, c, 1, bias=False), nn.BatchNorm1d(c), nn.ReLU()))
                 c_in = c
@@ -271,7 +333,7 @@ def regions_from_labels(
         bg_seed = (lab == BACKGROUND) & valid
         seeds[gv[bg_seed], gu[bg_seed]] = n  # one "background" label
         cell = max(depth.shape[0] / gh, depth.shape[1] / gw)
-        full = propagate_labels(seeds, depth, color, rel_jump, max_cost=6.0 * cell)
+        full = propagate_labels(seeds, depth, color, rel_jump, max_cost=25.0 * cell)
         full = np.where(full < n, full, -1)
         if merge_parts:
             near_bnd = np.zeros(depth.shape, dtype=bool)
@@ -501,7 +563,9 @@ class PointNetSegmenter:
 
         ``outline`` picks how grid labels become image masks (see :func:`regions_from_labels`).
         """
-        sample = sample_cloud(color, depth_m, K, T_base_camera, self.cfg.grid_w, self.cfg.grid_h)
+        sample = sample_cloud(
+            color, depth_m, K, T_base_camera, self.cfg.grid_w, self.cfg.grid_h, features=self.cfg.features
+        )
         if not sample.valid.any():
             return []
         labels, pobj = self.predict(sample)

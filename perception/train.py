@@ -285,7 +285,10 @@ def train_pointnet(
         K = CameraIntrinsics(W, H, fx, fy, cx, cy)
         T = cache["T_world_camera"][i].copy()
         T[:2, 3] = 0.0  # robot-centred: base_link at the floor below the camera
-        s = sample_cloud(cache["color"][i], cache["depth"][i].astype(np.float32), K, T, cfg.grid_w, cfg.grid_h, rng=rng)
+        s = sample_cloud(
+            cache["color"][i], cache["depth"][i].astype(np.float32), K, T, cfg.grid_w, cfg.grid_h,
+            rng=rng, features=cfg.features,
+        )
         feats.append(s.features)
         labels.append(pointnet_targets(cache["instance"][i], s.pixels_vu).ravel())
         valids.append(s.valid.ravel())
@@ -308,10 +311,11 @@ def train_pointnet(
         x = X[idx].clone()
         yaw = torch.from_numpy(rng.uniform(-math.pi, math.pi, batch)).float()
         c, s_ = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
-        x0, x1 = x[:, :, 0].clone(), x[:, :, 1].clone()
-        x[:, :, 0], x[:, :, 1] = c * x0 - s_ * x1, s_ * x0 + c * x1
+        for ix, iy in ((0, 1), (6, 7)) if cfg.n_features > 6 else ((0, 1),):  # points and normals turn together
+            x0, x1 = x[:, :, ix].clone(), x[:, :, iy].clone()
+            x[:, :, ix], x[:, :, iy] = c * x0 - s_ * x1, s_ * x0 + c * x1
         x[:, :, 2] += torch.from_numpy(rng.normal(0, 0.03, (batch, 1))).float()  # base_link height error
-        x[:, :, 3:] = (x[:, :, 3:] * torch.from_numpy(rng.uniform(0.7, 1.3, (batch, 1, 3))).float()).clamp(0, 1)
+        x[:, :, 3:6] = (x[:, :, 3:6] * torch.from_numpy(rng.uniform(0.7, 1.3, (batch, 1, 3))).float()).clamp(0, 1)
         logits = model(x.permute(0, 2, 1))
         ce = F.cross_entropy(logits, Y[idx], weight=weight, reduction="none")
         loss = (ce * V[idx]).sum() / V[idx].sum().clamp(min=1)
