@@ -19,19 +19,24 @@ import numpy as np  # noqa: E402
 
 from semnav.clock import SimClock  # noqa: E402
 from semnav.geometry import se3_from_pose2d  # noqa: E402
+from sim.render import DEFAULT_BLOCK_PX  # noqa: E402
 from sim.robot import SimConfig, SimRobot  # noqa: E402
 from sim.world import load_world  # noqa: E402
 
 S = 1_000_000_000
 
 
-def drive(world, seconds: float, read_camera: bool, seed: int = 0) -> tuple[float, int, SimRobot]:
-    """Lockstep at 10 Hz like the tick loop; returns wall seconds, frames read, robot."""
+def drive(world, seconds: float, read_camera: bool, seed: int = 0,
+          block_px: int = DEFAULT_BLOCK_PX) -> tuple[float, float, int, SimRobot]:
+    """Lockstep at 10 Hz like the tick loop; returns wall and CPU seconds, frames read, robot."""
     clock = SimClock()
-    robot = SimRobot(world, clock, np.random.default_rng(seed), SimConfig(render_threads=1, speaker_audio=False))
-    robot._renderer_for_world()  # build the scene outside the timing (done once per run)
+    robot = SimRobot(world, clock, np.random.default_rng(seed),
+                     SimConfig(render_threads=1, render_block_px=block_px, speaker_audio=False))
+    # build the scene and load the kernels outside the timing (done once per run), away from the spawn pose
+    p = world.spawn_pose
+    robot.ground_truth.render(type(p)(p.x_m, p.y_m, p.yaw_rad + 1.0))
     frames = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(int(seconds * 10)):
         robot.send_velocity(0.3, 0.8 * np.sin(k / 25.0))
         clock.advance_ns(S // 10)
@@ -39,31 +44,44 @@ def drive(world, seconds: float, read_camera: bool, seed: int = 0) -> tuple[floa
         if read_camera and robot.rgbd() is not None:
             frames += 1
         robot.faults()
-    return time.perf_counter() - t0, frames, robot
+    return time.perf_counter() - t0, time.process_time() - c0, frames, robot
 
 
-def render_times(world, n: int, threads: int = 1) -> tuple[list[float], list[float]]:
-    clock = SimClock()
-    robot = SimRobot(world, clock, np.random.default_rng(0), SimConfig(render_threads=threads, speaker_audio=False))
-    renderer = robot._renderer_for_world()
+def render_times(world, n: int, threads: int = 1, block_px: int = DEFAULT_BLOCK_PX) -> dict[str, list[float]]:
+    """Render ``n`` views from the spawn point (random headings): wall and CPU seconds per frame,
+    the fraction of pixels whose rays were cast, and the bare ``cast_rays`` of every pixel."""
     import open3d as o3d
 
-    K = robot.config.camera.intrinsics()
+    from sim.camera import CameraConfig
+    from sim.render import Renderer
+
+    renderer = Renderer.from_world(world, nthreads=threads, block_px=block_px)
+    cam = CameraConfig()
+    K = cam.intrinsics()
     rng = np.random.default_rng(1)
-    total, cast = [], []
+    out: dict[str, list[float]] = {"wall": [], "cpu": [], "fraction": [], "cast_all": []}
     base = world.spawn_pose
+    T = se3_from_pose2d(base) @ cam.T_base_camera()
+    renderer.render(T, K)  # compile / load the kernels outside the timing
     for _ in range(n):
         pose = type(base)(base.x_m, base.y_m, float(rng.uniform(-np.pi, np.pi)))
-        T = se3_from_pose2d(pose) @ robot.config.camera.T_base_camera()
-        t = time.perf_counter()
+        T = se3_from_pose2d(pose) @ cam.T_base_camera()
+        t, c = time.perf_counter(), time.process_time()
         renderer.render(T, K)
-        total.append(time.perf_counter() - t)
+        out["wall"].append(time.perf_counter() - t)
+        out["cpu"].append(time.process_time() - c)
+        out["fraction"].append(renderer.last_cast_fraction)
         d, _ = renderer._directions(K)
         rays = np.concatenate([np.broadcast_to(T[:3, 3], d.shape), d @ T[:3, :3].T], axis=1).astype(np.float32)
+        tensor = o3d.core.Tensor.from_numpy(rays)
         t = time.perf_counter()
-        renderer._scene.cast_rays(o3d.core.Tensor(rays), nthreads=threads)
-        cast.append(time.perf_counter() - t)
-    return total, cast
+        renderer._scene.cast_rays(tensor, nthreads=threads)
+        out["cast_all"].append(time.perf_counter() - t)
+    return out
+
+
+def _ms(values: list[float]) -> str:
+    return f"median {1000 * statistics.median(values):.1f} ms (min {1000 * min(values):.1f})"
 
 
 def main() -> None:
@@ -79,13 +97,17 @@ def main() -> None:
     world = load_world(args.world)
     n_tri = sum(len(g.mesh.triangles) for g in world.geometries if g.visual)
     print(f"world: {world.name}, {n_tri} visual triangles")
-    wall, _, robot = drive(world, args.seconds, read_camera=False)
+    wall, cpu, _, robot = drive(world, args.seconds, read_camera=False)
     print(f"physics only: {args.seconds:.0f} s simulated in {wall:.2f} s = {args.seconds / wall:.0f}x real time "
-          f"({len(robot.ground_truth.trajectory)} steps at {robot.config.drive.physics_hz:.0f} Hz)")
-    wall, frames, robot = drive(world, args.seconds, read_camera=True)
-    print(f"camera at 5 Hz, every frame read: {args.seconds:.0f} s simulated in {wall:.2f} s = "
-          f"{args.seconds / wall:.1f}x real time ({frames} frames of 640x480, "
-          f"{robot.ground_truth.collision_count} collisions)")
+          f"(CPU {cpu:.2f} s = {args.seconds / cpu:.0f}x; {len(robot.ground_truth.trajectory)} steps at "
+          f"{robot.config.drive.physics_hz:.0f} Hz)")
+    for label, block in ((f"block-adaptive rendering ({DEFAULT_BLOCK_PX} px)", DEFAULT_BLOCK_PX),
+                         ("every pixel cast (block_px=1, as before)", 1)):
+        wall, cpu, frames, robot = drive(world, args.seconds, read_camera=True, block_px=block)
+        print(f"camera at 5 Hz, every frame read, {label}: {args.seconds:.0f} s simulated in {wall:.2f} s = "
+              f"{args.seconds / wall:.1f}x real time (CPU {cpu:.2f} s = {args.seconds / cpu:.1f}x; "
+              f"{1000 * cpu / max(frames, 1):.1f} ms CPU per frame; {frames} frames of 640x480, "
+              f"{robot.ground_truth.collision_count} collisions)")
     from pathlib import Path
 
     from sim.view import draw_top_down
@@ -94,14 +116,14 @@ def main() -> None:
     out.mkdir(exist_ok=True)
     png = draw_top_down(robot, out / "bench_sim_drive.png", robot.config.camera.hfov_deg, trajectory=True)
     print(f"drive drawn in {png}")
-    total, cast = render_times(world, args.renders)
-    print(f"render 640x480: median {1000 * statistics.median(total):.1f} ms per frame "
-          f"(ray cast alone: median {1000 * statistics.median(cast):.1f} ms, min {1000 * min(cast):.1f} ms; "
-          f"render min {1000 * min(total):.1f} ms) over "
-          f"{args.renders} frames")
-    total, cast = render_times(world, args.renders, threads=0)
-    print(f"render 640x480 with all {os.cpu_count()} cores casting: median {1000 * statistics.median(total):.1f} ms "
-          f"(min {1000 * min(total):.1f} ms)")
+    for label, kw in ((f"block-adaptive ({DEFAULT_BLOCK_PX} px blocks, the default)", {}),
+                      ("every pixel cast (block_px=1, as before)", {"block_px": 1}),
+                      (f"block-adaptive, all {os.cpu_count()} cores casting", {"threads": 0})):
+        r = render_times(world, args.renders, **kw)
+        print(f"render 640x480, {label}: wall {_ms(r['wall'])}, CPU {_ms(r['cpu'])}; "
+              f"rays cast for {100 * statistics.mean(r['fraction']):.0f} % of the pixels "
+              f"(bare cast_rays of all 307200 pixels: {_ms(r['cast_all'])}) over {args.renders} frames")
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

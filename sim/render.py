@@ -12,19 +12,26 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from robot.interface import CameraIntrinsics
 from semnav.errors import MissingDependencyError
-from sim.shading import rays_kernel, shade_kernel
+from sim.shading import block_kernels, rays_kernel
 from sim.world import Geometry, World
 
-__all__ = ["Renderer", "Lighting", "RenderResult", "BACKGROUND_CLASS"]
+__all__ = ["Renderer", "Lighting", "RenderResult", "BACKGROUND_CLASS", "DEFAULT_BLOCK_PX"]
 
 #: value of class-mask pixels that hit no object (walls, floor, nothing)
 BACKGROUND_CLASS = 255
+
+#: block side of the adaptive ray casting (pixels); 1 casts one ray per pixel
+DEFAULT_BLOCK_PX = 4
+
+#: triangle edges closer to the camera than this (m) are clipped for the block test
+_Z_NEAR_M = 1e-4
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,10 +72,18 @@ class Renderer:
         geometries: meshes in ``map`` with their instance ids (only ``visual`` ones are drawn).
         class_of_instance: COCO class id of each instance id (instance 0 is background).
         nthreads: ray-casting threads (1 keeps the simulator on one core; 0 = all).
+        block_px: block-adaptive ray casting: one ray per ``block_px`` x ``block_px`` block
+            corner, then every pixel of the blocks whose corners disagree or that a triangle edge
+            in front crosses; the other blocks are intersected in closed form with the one
+            triangle their corners hit. The image is the same as casting every pixel (up to
+            float rounding, see ``tests/sim/test_render.py``); 1 casts every pixel.
     """
 
     def __init__(self, geometries: Sequence[Geometry], class_of_instance: dict[int, int] | None = None,
-                 nthreads: int = 1) -> None:
+                 nthreads: int = 1, block_px: int = DEFAULT_BLOCK_PX) -> None:
+        if not 1 <= int(block_px) <= 64:
+            raise ValueError(f"block_px must be 1..64 pixels, got {block_px}")
+        self._block = int(block_px)
         try:
             import open3d as o3d
         except ImportError as exc:
@@ -80,8 +95,18 @@ class Renderer:
         self._textures: list[NDArray[np.uint8]] = []
         tex_index: dict[int, int] = {}
         offsets, colors, uvs, tex_ids, inst = [0], [], [], [], []
+        verts, tris, edges, boxes, geom_verts, geom_edges = [], [], [], [], [0], [0]
         for g in visual:
             m = g.mesh
+            v32 = m.vertices.astype(np.float32)  # what Embree intersects
+            t = m.triangles.astype(np.int64)
+            verts.append(v32.astype(np.float64))
+            tris.append(v32[t].astype(np.float64))
+            boxes.append(np.stack([v32.min(axis=0), v32.max(axis=0)]).astype(np.float64))
+            e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+            edges.append(np.unique(e[e[:, 0] != e[:, 1]], axis=0) + geom_verts[-1])
+            geom_verts.append(geom_verts[-1] + len(v32))
+            geom_edges.append(geom_edges[-1] + len(edges[-1]))
             gid = self._scene.add_triangles(o3d.core.Tensor(m.vertices.astype(np.float32)),
                                             o3d.core.Tensor(m.triangles.astype(np.uint32)))
             assert gid == len(offsets) - 1, "open3d geometry ids are expected to count from 0"
@@ -116,12 +141,20 @@ class Renderer:
         self._tex_h = np.array([t.shape[0] for t in tex], np.int64)
         self._tri_uv = np.ascontiguousarray(self._tri_uv, np.float32)
         self._tri_color = np.ascontiguousarray(self._tri_color, np.float32)
+        self._verts = np.concatenate(verts) if verts else np.zeros((0, 3))
+        self._tri_v = np.ascontiguousarray(np.concatenate(tris)) if tris else np.zeros((0, 3, 3))
+        self._edges = np.concatenate(edges).astype(np.int32) if edges else np.zeros((0, 2), np.int32)
+        self._geom_box = np.array(boxes, np.float64).reshape(-1, 2, 3)
+        self._geom_verts = np.array(geom_verts, np.int64)
+        self._geom_edges = np.array(geom_edges, np.int64)
         self._ray_cache: dict[CameraIntrinsics, tuple[NDArray[np.float32], NDArray[np.float32]]] = {}
+        self._corner_cache: dict[tuple[CameraIntrinsics, int], NDArray[np.float32]] = {}
+        self.last_cast_fraction = 1.0  # rays cast / pixels in the last render
         self.triangle_count = int(self._offsets[-1])
 
     @classmethod
-    def from_world(cls, world: World, nthreads: int = 1) -> Renderer:
-        return cls(world.geometries, {o.instance_id: o.class_id for o in world.objects}, nthreads)
+    def from_world(cls, world: World, nthreads: int = 1, block_px: int = DEFAULT_BLOCK_PX) -> Renderer:
+        return cls(world.geometries, {o.instance_id: o.class_id for o in world.objects}, nthreads, block_px)
 
     def _directions(self, k: CameraIntrinsics) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         """(H*W, 3) ray directions in the optical frame with z = 1, and their inverse lengths."""
@@ -131,6 +164,17 @@ class Renderer:
             self._ray_cache[k] = (d.astype(np.float32), (1.0 / np.linalg.norm(d, axis=1)).astype(np.float32))
         return self._ray_cache[k]
 
+    def _corner_directions(self, k: CameraIntrinsics) -> NDArray[np.float32]:
+        """Directions (z = 1) through the block corners, pixel (step * bx, step * by), row-major."""
+        key = (k, self._block)
+        if key not in self._corner_cache:
+            s = self._block
+            nbx, nby = -(-k.width // s), -(-k.height // s)
+            u, v = np.meshgrid(np.arange(nbx + 1, dtype=np.float32) * s, np.arange(nby + 1, dtype=np.float32) * s)
+            d = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
+            self._corner_cache[key] = np.ascontiguousarray(d, np.float32)
+        return self._corner_cache[key]
+
     def render(self, T_map_camera: NDArray[np.float64], intrinsics: CameraIntrinsics,
                lighting: Lighting = Lighting()) -> RenderResult:
         """Render from the optical-frame pose ``T_map_camera`` (4x4, camera -> map)."""
@@ -138,9 +182,9 @@ class Renderer:
         h, w = intrinsics.height, intrinsics.width
         d_cam, inv_len = self._directions(intrinsics)
         n = len(d_cam)
-        rays = np.empty((n, 6), np.float32)
-        rays_kernel()(d_cam, T_map_camera[:3, :3].astype(np.float32), T_map_camera[:3, 3].astype(np.float32), rays)
-        res = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=self._nthreads)
+        R32 = np.ascontiguousarray(T_map_camera[:3, :3], np.float32)
+        o32 = np.ascontiguousarray(T_map_camera[:3, 3], np.float32)
+        invalid = np.uint32(o3d.t.geometry.RaycastingScene.INVALID_ID)
         sun = -np.asarray(lighting.sun_dir, np.float32)
         sun /= np.linalg.norm(sun)
         color = np.empty((n, 3), np.uint8)
@@ -148,13 +192,56 @@ class Renderer:
         cos_inc = np.empty(n, np.float32)
         instance = np.empty(n, np.int32)
         class_id = np.empty(n, np.uint8)
-        shade_kernel()(
-            res["geometry_ids"].numpy(), res["primitive_ids"].numpy(), res["primitive_uvs"].numpy(),
-            res["primitive_normals"].numpy(), rays[:, 3:], inv_len, self._offsets, self._tri_color, self._tri_uv,
-            self._tri_tex, self._tex_data, self._tex_off, self._tex_w, self._tex_h, self._geom_instance,
-            self._class_lut, np.asarray(lighting.background, np.uint8), np.float32(lighting.ambient),
-            np.float32(lighting.sun), sun, np.float32(lighting.headlight), np.asarray(lighting.tint, np.float32),
-            np.uint32(o3d.t.geometry.RaycastingScene.INVALID_ID), res["t_hit"].numpy(),
-            color, depth, cos_inc, instance, class_id)
+        material = (self._offsets, self._tri_color, self._tri_uv, self._tri_tex, self._tex_data, self._tex_off,
+                    self._tex_w, self._tex_h, self._geom_instance, self._class_lut,
+                    np.asarray(lighting.background, np.uint8), np.float32(lighting.ambient), np.float32(lighting.sun),
+                    sun, np.float32(lighting.headlight), np.asarray(lighting.tint, np.float32))
+        outputs = (color, depth, cos_inc, instance, class_id)
+        self._render_blocks(T_map_camera, R32, o32, intrinsics, d_cam, inv_len, invalid, material, outputs)
         return RenderResult(color.reshape(h, w, 3), depth.reshape(h, w), cos_inc.reshape(h, w),
                             instance.reshape(h, w), class_id.reshape(h, w))
+
+    def _render_blocks(self, T: NDArray[np.float64], R32: NDArray[np.float32], o32: NDArray[np.float32],
+                       k: CameraIntrinsics, d_cam: NDArray[np.float32], inv_len: NDArray[np.float32],
+                       invalid: np.uint32, material: tuple[Any, ...], outputs: tuple[NDArray[Any], ...]) -> None:
+        """Block-adaptive ray casting (see the class docstring): corner rays, the flagged blocks'
+        rays, closed-form hits in the kept blocks, all shaded into ``outputs``."""
+        o3d = self._o3d
+        block_flags, gather, shade_blocks = block_kernels()
+        s = max(self._block, 1)
+        w, h = k.width, k.height
+        n = w * h
+        nbx, nby = -(-w // s), -(-h // s)
+        R = np.ascontiguousarray(T[:3, :3], np.float64)
+        origin = np.ascontiguousarray(T[:3, 3], np.float64)
+        fx, fy, cx, cy = float(k.fx), float(k.fy), float(k.cx), float(k.cy)
+        if s == 1:  # every pixel cast
+            flags = np.ones((nby, nbx), np.uint8)
+            nc = 0
+            c_gid = c_prim = np.zeros(0, np.uint32)
+            c_normal = np.zeros((0, 3), np.float32)
+        else:
+            dc = self._corner_directions(k)
+            nc = len(dc)
+            crays = np.empty((nc, 6), np.float32)
+            rays_kernel()(dc, R32, o32, crays)
+            cres = self._scene.cast_rays(o3d.core.Tensor.from_numpy(crays), nthreads=self._nthreads)
+            c_gid, c_prim = cres["geometry_ids"].numpy(), cres["primitive_ids"].numpy()
+            c_normal = cres["primitive_normals"].numpy()
+            flags = np.empty((nby, nbx), np.uint8)
+            block_flags(c_gid, c_prim, cres["t_hit"].numpy(), nbx, nby, invalid, self._verts, self._edges,
+                        self._geom_verts, self._geom_edges, self._geom_box, R, origin, fx, fy, cx, cy, float(s),
+                        _Z_NEAR_M, flags)
+        pos = np.empty(n, np.int64)
+        rays = np.empty((n, 6), np.float32)
+        m = gather(flags, s, w, h, d_cam, R32, o32, pos, rays)
+        if m:
+            fres = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays[:m]), nthreads=self._nthreads)
+            cast = (fres["t_hit"].numpy(), fres["geometry_ids"].numpy(), fres["primitive_ids"].numpy(),
+                    fres["primitive_uvs"].numpy(), fres["primitive_normals"].numpy())
+        else:
+            cast = (np.zeros(0, np.float32), np.zeros(0, np.uint32), np.zeros(0, np.uint32),
+                    np.zeros((0, 2), np.float32), np.zeros((0, 3), np.float32))
+        self.last_cast_fraction = (m + nc) / n
+        shade_blocks(flags, s, w, h, c_gid, c_prim, c_normal, invalid, d_cam, R32, inv_len, R, origin, fx, fy, cx, cy,
+                     self._tri_v, pos, *cast, *material, *outputs)

@@ -27,7 +27,8 @@ from sim.camera import CameraConfig, apply_depth_noise
 from sim.collision import CollisionField
 from sim.drive import DriveConfig, WheelOdometry, integrate_arc, ramp
 from sim.ground_truth import GroundTruth
-from sim.render import Lighting, Renderer, RenderResult
+from sim.render import DEFAULT_BLOCK_PX, Lighting, Renderer, RenderResult
+from sim.shading import grain_kernel
 from sim.world import World
 
 __all__ = ["SimRobot", "SimConfig"]
@@ -45,6 +46,8 @@ class SimConfig(BaseModel):
     drive: DriveConfig = DriveConfig()
     camera: CameraConfig = CameraConfig()
     render_threads: int = Field(1, ge=0, description="ray-casting threads; 0 = all cores")
+    render_block_px: int = Field(DEFAULT_BLOCK_PX, ge=1, le=64,
+                                 description="block-adaptive ray casting (sim.render.Renderer); 1 = a ray per pixel")
     mic_noise_rms: float = Field(0.003, ge=0)
     speaker_audio: bool = Field(True, description="synthesise what the robot says (espeak-ng)")
 
@@ -162,10 +165,12 @@ class SimRobot:
         cam = self.config.camera
         rng = np.random.default_rng([self._camera_seed, frame.index])
         depth = apply_depth_noise(rendered.depth_m, rendered.cos_incidence, cam, rng)
-        color = rendered.color.copy()
         if cam.color_noise > 0:  # sensor noise, one draw per pixel (luminance)
-            grain = rng.standard_normal(color.shape[:2], dtype=np.float32)[..., None] * np.float32(cam.color_noise)
-            color = np.clip(color + grain + np.float32(0.5), 0, 255).astype(np.uint8)
+            color = np.empty_like(rendered.color)
+            grain_kernel()(rendered.color, rng.standard_normal(color.shape[:2], dtype=np.float32),
+                           np.float32(cam.color_noise), color)
+        else:
+            color = rendered.color.copy()
         self.ground_truth._last_frame = (frame.stamp_ns, rendered)
         return RGBDFrame(frame.stamp_ns, color, depth, self._intrinsics, self._T_base_camera.copy())
 
@@ -197,8 +202,9 @@ class SimRobot:
 
     def _renderer_for_world(self) -> Renderer:
         if self._renderer is None:
-            n = self.config.render_threads
-            self._renderer = self.world.derived(("renderer", n), lambda: Renderer.from_world(self.world, nthreads=n))
+            n, b = self.config.render_threads, self.config.render_block_px
+            self._renderer = self.world.derived(("renderer", n, b),
+                                                lambda: Renderer.from_world(self.world, nthreads=n, block_px=b))
         return self._renderer
 
     def _step(self) -> None:

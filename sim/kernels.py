@@ -1,0 +1,323 @@
+"""The numba kernels of the simulated camera: rays, block-adaptive casting, shading, noise.
+
+Importing this module imports numba; :mod:`sim.shading` does that lazily and turns a
+missing numba into a clear error. Arrays are flat per pixel (row-major, ``i = v * W + u``).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["rays", "depth_noise", "block_flags", "gather", "shade_blocks", "add_grain"]
+
+
+@numba.njit(cache=True, nogil=True)
+def rays(d_cam, R, origin, out):  # pragma: no cover (compiled)
+    for i in range(d_cam.shape[0]):
+        x, y, z = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]
+        for c in range(3):
+            out[i, c] = origin[c]
+            out[i, 3 + c] = R[c, 0] * x + R[c, 1] * y + R[c, 2] * z
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def depth_noise(depth, cos_inc, gauss, uni, z_min, z_max, k_sigma, jump_ratio, edge_dropout, grazing_cos,
+                keep_below, quantum, out):  # pragma: no cover (compiled)
+    h, w = depth.shape
+    for r in range(h):
+        for c in range(w):
+            z = depth[r, c]
+            ok = z >= z_min and z <= z_max and abs(cos_inc[r, c]) >= grazing_cos and uni[r, c] < keep_below
+            if ok and edge_dropout > 0 and uni[r, c] < edge_dropout:
+                for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+                    rr, cc = r + dr, c + dc
+                    if 0 <= rr < h and 0 <= cc < w:
+                        zn = depth[rr, cc]
+                        if abs(zn - z) > jump_ratio * min(z, zn):
+                            ok = False
+                            break
+            if ok:
+                zz = z + gauss[r, c] * k_sigma * z * z
+                if quantum > 0:
+                    zz = np.floor(zz / quantum + 0.5) * quantum
+                out[r, c] = zz
+            else:
+                out[r, c] = 0.0
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def block_flags(c_gid, c_prim, c_t, nbx, nby, invalid_id, verts, edges, geom_verts, geom_edges, geom_box, R, origin,
+                fx, fy, cx, cy, step, z_near, flags):  # pragma: no cover (compiled)
+    """flags[by, bx] = 0 where every pixel of the block must see what its four corner rays hit, else 1.
+
+    A block is kept (0) when its four corner rays hit the same triangle (or all miss) and no
+    triangle edge in front of that hit passes through the block, widened by half a pixel:
+    then no other surface can show inside it (a triangle that covers part of the block has
+    an edge in it; one that covers all of it lies behind the hit at the four corners and so,
+    both being planes, everywhere in the block). Geometries whose bounding box is outside
+    the view, and edges outside it, are skipped.
+    """
+    nc = nbx + 1
+    bmax = np.empty((nby, nbx), np.float64)
+    for by in range(nby):
+        for bx in range(nbx):
+            i0 = by * nc + bx
+            g = c_gid[i0]
+            p = c_prim[i0]
+            same = True
+            zmax = 0.0
+            for i in (i0, i0 + 1, i0 + nc, i0 + nc + 1):
+                if c_gid[i] != g or (g != invalid_id and c_prim[i] != p):
+                    same = False
+                zmax = max(zmax, c_t[i])
+            flags[by, bx] = 0 if same else 1
+            bmax[by, bx] = np.inf if g == invalid_id else zmax
+    r = step / 4.0 + 0.5  # a segment point lies within step/4 of a sample; +0.5 px margin
+    lo_u, lo_v = -r, -r
+    hi_u, hi_v = nbx * step + r, nby * step + r
+    cam = np.empty((verts.shape[0], 3), np.float64)
+    code = np.zeros(verts.shape[0], np.uint8)
+    box = np.empty(3, np.float64)
+    for gi in range(geom_edges.shape[0] - 1):
+        all_out = np.uint8(31)
+        for corner in range(8):  # the bounding box against the view frustum (planes through the eye, near)
+            for c in range(3):
+                box[c] = geom_box[gi, (corner >> c) & 1, c] - origin[c]
+            x = R[0, 0] * box[0] + R[1, 0] * box[1] + R[2, 0] * box[2]
+            y = R[0, 1] * box[0] + R[1, 1] * box[1] + R[2, 1] * box[2]
+            z = R[0, 2] * box[0] + R[1, 2] * box[1] + R[2, 2] * box[2]
+            all_out &= _outcode(x, y, z, fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near)
+        if all_out != 0:
+            continue
+        for k in range(geom_verts[gi], geom_verts[gi + 1]):  # map -> camera: R^T (p - origin)
+            px, py, pz = verts[k, 0] - origin[0], verts[k, 1] - origin[1], verts[k, 2] - origin[2]
+            for c in range(3):
+                cam[k, c] = R[0, c] * px + R[1, c] * py + R[2, c] * pz
+            code[k] = _outcode(cam[k, 0], cam[k, 1], cam[k, 2], fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near)
+        _flag_edges(edges, geom_edges[gi], geom_edges[gi + 1], cam, code, bmax, nbx, nby, fx, fy, cx, cy, step,
+                    z_near, r, lo_u, hi_u, lo_v, hi_v, flags)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _outcode(x, y, z, fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near):  # pragma: no cover (compiled)
+    """Bits of the view-frustum half-spaces (u = fx x / z + cx outside [lo_u, hi_u], ...) a point is outside."""
+    code = np.uint8(0)
+    if z < z_near:
+        code |= 1
+    if fx * x + (cx - lo_u) * z < 0.0:
+        code |= 2
+    if fx * x + (cx - hi_u) * z > 0.0:
+        code |= 4
+    if fy * y + (cy - lo_v) * z < 0.0:
+        code |= 8
+    if fy * y + (cy - hi_v) * z > 0.0:
+        code |= 16
+    return code
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, nbx, nby, fx, fy, cx, cy, step, z_near, r, lo_u, hi_u, lo_v,
+                hi_v, flags):  # pragma: no cover (compiled)
+    """Flag the blocks that edges ``e_lo:e_hi`` pass through in front of the blocks' corner hits."""
+    half = step / 2.0
+    for e in range(e_lo, e_hi):
+        a, b = edges[e, 0], edges[e, 1]
+        if code[a] & code[b]:
+            continue  # both ends outside the same side of the view
+        xa, ya, za = cam[a, 0], cam[a, 1], cam[a, 2]
+        xb, yb, zb = cam[b, 0], cam[b, 1], cam[b, 2]
+        if za < z_near and zb < z_near:
+            continue
+        if za < z_near:
+            s = (z_near - za) / (zb - za)
+            xa, ya, za = xa + s * (xb - xa), ya + s * (yb - ya), z_near
+        elif zb < z_near:
+            s = (z_near - zb) / (za - zb)
+            xb, yb, zb = xb + s * (xa - xb), yb + s * (ya - yb), z_near
+        ua, va = fx * xa / za + cx, fy * ya / za + cy
+        ub, vb = fx * xb / zb + cx, fy * yb / zb + cy
+        du, dv = ub - ua, vb - va
+        t0, t1 = 0.0, 1.0  # Liang-Barsky clip to the block grid
+        ok = True
+        for pp, qq in ((-du, ua - lo_u), (du, hi_u - ua), (-dv, va - lo_v), (dv, hi_v - va)):
+            if pp == 0.0:
+                if qq < 0.0:
+                    ok = False
+            elif pp < 0.0:
+                t0 = max(t0, qq / pp)
+            else:
+                t1 = min(t1, qq / pp)
+        if not ok or t0 > t1:
+            continue
+        length = np.hypot(du, dv) * (t1 - t0)
+        ns = int(length / half) + 1
+        dl = (t1 - t0) / (2.0 * ns)
+        ia, ib = 1.0 / za, 1.0 / zb  # 1/z is linear along the projected segment
+        for k in range(ns + 1):
+            lam = t0 + (t1 - t0) * k / ns
+            l0, l1 = max(t0, lam - dl), min(t1, lam + dl)
+            zmin = min(1.0 / (ia + l0 * (ib - ia)), 1.0 / (ia + l1 * (ib - ia)))
+            u, v = ua + du * lam, va + dv * lam
+            bx0 = max(int(np.floor((u - r) / step)), 0)
+            bx1 = min(int(np.floor((u + r) / step)), nbx - 1)
+            by0 = max(int(np.floor((v - r) / step)), 0)
+            by1 = min(int(np.floor((v + r) / step)), nby - 1)
+            for by in range(by0, by1 + 1):
+                for bx in range(bx0, bx1 + 1):
+                    if flags[by, bx] == 0 and zmin <= bmax[by, bx] * (1.0 + 1e-5) + 1e-6:
+                        flags[by, bx] = 1
+
+@numba.njit(cache=True, nogil=True)
+def gather(flags, step, width, height, d_cam, R, origin, pos, rays):  # pragma: no cover (compiled)
+    """Rays (origin, direction in ``map``) of every pixel of the flagged blocks; ``pos[i]`` = the
+    row of pixel ``i`` in ``rays``. Returns how many rays."""
+    nby, nbx = flags.shape
+    n = 0
+    for by in range(nby):
+        for bx in range(nbx):
+            if flags[by, bx] == 0:
+                continue
+            for v in range(by * step, min((by + 1) * step, height)):
+                for u in range(bx * step, min((bx + 1) * step, width)):
+                    i = v * width + u
+                    pos[i] = n
+                    x, y, z = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]
+                    for c in range(3):
+                        rays[n, c] = origin[c]
+                        rays[n, 3 + c] = R[c, 0] * x + R[c, 1] * y + R[c, 2] * z
+                    n += 1
+    return n
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, invalid_id, d_cam, R32, inv_len, R,
+                 origin, fx, fy, cx, cy, tri_v, pos, f_t, f_gid, f_prim, f_uv, f_normal, offsets, tri_color,
+                 tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h, geom_instance, class_lut, background, ambient,
+                 sun_w, sun, headlight, tint, color_out, depth_out, cos_out, inst_out,
+                 cls_out):  # pragma: no cover (compiled)
+    """Colour, z depth, incidence cosine and masks of every pixel.
+
+    Pixels of flagged blocks take their hit from open3d's ``cast_rays`` (row ``pos[i]`` of
+    ``f_*``); pixels of kept blocks meet the triangle their block's corners hit, in closed
+    form: Moller-Trumbore, with the barycentrics open3d reports (u weighs vertex 1, v
+    vertex 2). The ray through pixel (u, v) is D = d0 + u du + v dv, so every term is a dot
+    product of D with a per-block vector. Colour: albedo (texture at the hit's UV, nearest
+    texel, or the base colour) x (ambient + sun + headlight Lambert) x tint.
+    """
+    nby, nbx = flags.shape
+    nc = nbx + 1
+    d0 = np.empty(3)
+    du = np.empty(3)
+    dv = np.empty(3)
+    for c in range(3):  # the map ray through pixel (u, v), z = 1 in the optical frame
+        du[c] = R[c, 0] / fx
+        dv[c] = R[c, 1] / fy
+        d0[c] = R[c, 2] - cx * du[c] - cy * dv[c]
+    coef = np.empty(nby * nbx * 13)
+    vec = np.empty((4, 3))
+    for by in range(nby):
+        for bx in range(nbx):
+            i0 = by * nc + bx
+            if flags[by, bx] != 0 or c_gid[i0] == invalid_id:
+                continue
+            tri = offsets[c_gid[i0]] + c_prim[i0]
+            ax, ay, az = tri_v[tri, 0, 0], tri_v[tri, 0, 1], tri_v[tri, 0, 2]
+            e1x, e1y, e1z = tri_v[tri, 1, 0] - ax, tri_v[tri, 1, 1] - ay, tri_v[tri, 1, 2] - az
+            e2x, e2y, e2z = tri_v[tri, 2, 0] - ax, tri_v[tri, 2, 1] - ay, tri_v[tri, 2, 2] - az
+            tx, ty, tz = origin[0] - ax, origin[1] - ay, origin[2] - az
+            qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x  # T x e1
+            mx, my, mz = e2y * e1z - e2z * e1y, e2z * e1x - e2x * e1z, e2x * e1y - e2y * e1x  # e2 x e1
+            wx, wy, wz = e2y * tz - e2z * ty, e2z * tx - e2x * tz, e2x * ty - e2y * tx  # e2 x T
+            vec[0, 0], vec[0, 1], vec[0, 2] = mx, my, mz
+            vec[1, 0], vec[1, 1], vec[1, 2] = wx, wy, wz
+            vec[2, 0], vec[2, 1], vec[2, 2] = qx, qy, qz
+            vec[3, 0], vec[3, 1], vec[3, 2] = c_normal[i0, 0], c_normal[i0, 1], c_normal[i0, 2]
+            # det = D.(e2 x e1), u = D.(e2 x T) / det, v = D.(T x e1) / det, t = e2.(T x e1) / det, n.D
+            j0 = (by * nbx + bx) * 13
+            for j in range(4):
+                coef[j0 + 3 * j] = vec[j, 0] * d0[0] + vec[j, 1] * d0[1] + vec[j, 2] * d0[2]
+                coef[j0 + 3 * j + 1] = vec[j, 0] * du[0] + vec[j, 1] * du[1] + vec[j, 2] * du[2]
+                coef[j0 + 3 * j + 2] = vec[j, 0] * dv[0] + vec[j, 1] * dv[1] + vec[j, 2] * dv[2]
+            coef[j0 + 12] = qx * e2x + qy * e2y + qz * e2z
+    miss = geom_instance[geom_instance.shape[0] - 1]
+    for v in range(height):
+        by = v // step
+        for u in range(width):
+            bx = u // step
+            i = v * width + u
+            if flags[by, bx] != 0:
+                k = pos[i]
+                g = f_gid[k]
+                if g != invalid_id:
+                    p = f_prim[k]
+                    b1, b2 = np.float64(f_uv[k, 0]), np.float64(f_uv[k, 1])
+                    nx, ny, nz = f_normal[k, 0], f_normal[k, 1], f_normal[k, 2]
+                    ux, uy, uz = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]  # the ray in map: R @ d_cam
+                    dn = np.float64((nx * (R32[0, 0] * ux + R32[0, 1] * uy + R32[0, 2] * uz)
+                                     + ny * (R32[1, 0] * ux + R32[1, 1] * uy + R32[1, 2] * uz)
+                                     + nz * (R32[2, 0] * ux + R32[2, 1] * uy + R32[2, 2] * uz)) * inv_len[i])
+                    t = np.float64(f_t[k])
+            else:
+                i0 = by * nc + bx
+                g = c_gid[i0]
+                if g != invalid_id:
+                    p = c_prim[i0]
+                    j = (by * nbx + bx) * 13
+                    inv_det = 1.0 / (coef[j] + u * coef[j + 1] + v * coef[j + 2])
+                    b1 = (coef[j + 3] + u * coef[j + 4] + v * coef[j + 5]) * inv_det
+                    b2 = (coef[j + 6] + u * coef[j + 7] + v * coef[j + 8]) * inv_det
+                    dn = (coef[j + 9] + u * coef[j + 10] + v * coef[j + 11]) * inv_len[i]
+                    t = coef[j + 12] * inv_det
+                    nx, ny, nz = c_normal[i0, 0], c_normal[i0, 1], c_normal[i0, 2]
+            if g == invalid_id:
+                depth_out[i] = 0.0
+                cos_out[i] = 0.0
+                inst_out[i] = miss
+                cls_out[i] = class_lut[miss]
+                for c in range(3):
+                    color_out[i, c] = background[c]
+                continue
+            depth_out[i] = t
+            if dn > 0:  # seen from behind: light the side facing the camera
+                nx, ny, nz, dn = -nx, -ny, -nz, -dn
+            cos_i = -dn
+            cos_out[i] = cos_i
+            tri = offsets[g] + p
+            r = tri_color[tri, 0]
+            gg = tri_color[tri, 1]
+            b = tri_color[tri, 2]
+            k = tri_tex[tri]
+            if k >= 0:
+                u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
+                tu = u0 + (tri_uv[tri, 1, 0] - u0) * b1 + (tri_uv[tri, 2, 0] - u0) * b2
+                tv = v0 + (tri_uv[tri, 1, 1] - v0) * b1 + (tri_uv[tri, 2, 1] - v0) * b2
+                tu -= np.floor(tu)
+                tv -= np.floor(tv)
+                w, h = tex_w[k], tex_h[k]
+                px = min(int(tu * w), w - 1)
+                py = min(int((1.0 - tv) * h), h - 1)
+                base = tex_off[k] + (py * w + px) * 3
+                r *= tex_data[base] / 255.0
+                gg *= tex_data[base + 1] / 255.0
+                b *= tex_data[base + 2] / 255.0
+            s = nx * sun[0] + ny * sun[1] + nz * sun[2]
+            light = ambient + sun_w * max(s, 0.0) + headlight * cos_i
+            vals = (r * light * tint[0], gg * light * tint[1], b * light * tint[2])
+            for c in range(3):
+                x = vals[c] * 255.0 + 0.5
+                color_out[i, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+            ins = geom_instance[g]
+            inst_out[i] = ins
+            cls_out[i] = class_lut[ins]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def add_grain(color, gauss, sigma, out):  # pragma: no cover (compiled)
+    """Sensor noise: ``out = clip(color + sigma * gauss + 0.5)`` per pixel, the same draw on all channels."""
+    h, w = gauss.shape
+    for r in range(h):
+        for c in range(w):
+            g = gauss[r, c] * sigma
+            for k in range(3):
+                x = (np.float32(color[r, c, k]) + g) + np.float32(0.5)
+                out[r, c, k] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
