@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -235,9 +235,22 @@ def train_detector(
     return TrainReport(step, time.monotonic() - t0, float(ema or 0.0), seen)
 
 
-def pointnet_targets(instance: NDArray[np.integer], sample_vu: NDArray[np.integer]) -> NDArray[np.int64]:
-    """Per-grid-point labels: background, object (any instance) or boundary between two instances."""
-    g = instance[sample_vu[..., 0], sample_vu[..., 1]]
+def pointnet_targets(
+    instance: NDArray[np.integer], sample_vu: NDArray[np.integer], classes: NDArray[np.integer] | None = None
+) -> NDArray[np.int64]:
+    """Per-grid-point labels: background, object or boundary between two objects.
+
+    With ``classes`` (COCO id of each instance id, < 0 for none) only COCO-class instances
+    are objects; the rest (shelves, wardrobes, cabinets: structure to the simulator and to
+    the semantic map) are background. Without it, every instance is an object.
+    """
+    g = np.asarray(instance)[sample_vu[..., 0], sample_vu[..., 1]].astype(np.int64)
+    if classes is not None:
+        cls = np.asarray(classes)
+        known = (g > 0) & (g < len(cls))
+        coco = np.zeros(g.shape, bool)
+        coco[known] = cls[g[known]] >= 0
+        g = np.where(coco, g, 0)
     lab = np.where(g > 0, OBJECT, BACKGROUND)
     diff = np.zeros(g.shape, bool)
     for a, b in (
@@ -251,6 +264,26 @@ def pointnet_targets(instance: NDArray[np.integer], sample_vu: NDArray[np.intege
     return lab.astype(np.int64)
 
 
+TRAIN_FEATURES = "xyzrgbne"  # point features of newly trained PointNets (see perception.pointnet.FEATURE_SETS)
+
+
+def _widen(start: PointNetSegmenter, cfg: PointNetConfig):  # type: ignore[no-untyped-def]
+    """``start``'s network with ``cfg``'s input features; same layer widths required."""
+    import torch
+
+    if replace(start.cfg, features=cfg.features) != cfg or start.cfg.n_features > cfg.n_features:
+        raise ValueError(f"cannot continue training from {start.cfg} as {cfg}")
+    if start.cfg.features == cfg.features:
+        return start.model
+    model = build_pointnet(cfg)
+    sd = start.model.state_dict()
+    first = "shared.0.0.weight"
+    w = sd[first]
+    sd[first] = torch.cat([w, torch.zeros(w.shape[0], cfg.n_features - w.shape[1], 1, dtype=w.dtype)], dim=1)
+    model.load_state_dict(sd)
+    return model
+
+
 def train_pointnet(
     cache: dict[str, NDArray],
     out_path: Path,
@@ -261,8 +294,15 @@ def train_pointnet(
     cfg: PointNetConfig | None = None,
     progress: Progress | None = None,
     init: Path | None = None,
+    coco_only: bool = True,
 ) -> TrainReport:
-    """Train the PointNet segmenter for ``minutes`` of wall time and save fp16 weights."""
+    """Train the PointNet segmenter for ``minutes`` of wall time and save fp16 weights.
+
+    Targets come from :func:`pointnet_targets` (``coco_only``: only COCO-class instances
+    are objects). ``cfg`` defaults to :class:`PointNetConfig` with the ``TRAIN_FEATURES``
+    point features; weights from ``init`` with fewer input features are widened to it
+    (the new inputs start with zero weights, so the network starts where ``init`` was).
+    """
     import time
 
     import torch
@@ -272,9 +312,10 @@ def train_pointnet(
     rng = np.random.default_rng(seed)
     if init is not None:
         start = PointNetSegmenter.load(init)
-        cfg, model = start.cfg, start.model.train()
+        cfg = cfg or replace(start.cfg, features=TRAIN_FEATURES)
+        model = _widen(start, cfg).train()
     else:
-        cfg = cfg or PointNetConfig()
+        cfg = cfg or PointNetConfig(features=TRAIN_FEATURES)
         model = build_pointnet(cfg).train()
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     n = len(cache["color"])
@@ -290,7 +331,8 @@ def train_pointnet(
             rng=rng, features=cfg.features,
         )
         feats.append(s.features)
-        labels.append(pointnet_targets(cache["instance"][i], s.pixels_vu).ravel())
+        classes = cache["classes"][i] if coco_only and "classes" in cache else None
+        labels.append(pointnet_targets(cache["instance"][i], s.pixels_vu, classes).ravel())
         valids.append(s.valid.ravel())
     X = torch.from_numpy(np.stack(feats))  # (n, P, 6)
     Y = torch.from_numpy(np.stack(labels))
