@@ -284,7 +284,7 @@ def regions_from_labels(
     * ``"grid"``: each pixel takes the label of the one of its four surrounding grid points
       whose depth is closest to its own, if within ``rel_jump`` (outlines follow the grid).
     """
-    from scipy import ndimage
+    import cv2
 
     if outline not in ("depth", "grid"):
         raise InputError(f"outline must be 'depth' or 'grid', got {outline!r}")
@@ -340,7 +340,7 @@ def regions_from_labels(
             bnd_seed = lab == BOUNDARY
             near_bnd[gv[bnd_seed], gu[bnd_seed]] = True
             r = int(np.ceil(cell))
-            near_bnd = ndimage.binary_dilation(near_bnd, np.ones((2 * r + 1, 2 * r + 1), dtype=bool))
+            near_bnd = cv2.dilate(near_bnd.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
             root = merge_touching(full, n, depth, near_bnd, rel_jump)
             full = np.where(full >= 0, root[np.maximum(full, 0)], -1)
             comp = np.where(comp >= 0, root[np.maximum(comp, 0)], -1)
