@@ -1,6 +1,6 @@
 """Perception benchmark on the two AWS worlds (held-out: training never rendered their layouts).
 
-Measures, with the shipped weights:
+Measures, with the shipped weights (or ``--detector FILE.onnx``):
   1. detector box and mask AP@0.5 (COCO-style, mean over the classes present) on random views;
   2. fusion precision/recall and position error for tau = 0.5 .. 0.9;
   3. table D after a look-around tour of each world: recall/precision within 0.5 m, mean position error;
@@ -339,6 +339,9 @@ def main() -> None:
     ap.add_argument("--png", type=Path, default=REPO / "out" / "perception")
     ap.add_argument("--skip-map", action="store_true")
     ap.add_argument("--only-throughput", action="store_true", help="only the throughput figures")
+    ap.add_argument("--worlds", nargs="+", default=list(WORLDS), choices=[*WORLDS, "apartment"],
+                    help="worlds to measure (default: the two AWS worlds; 'apartment' is the built-in one)")
+    ap.add_argument("--detector", type=Path, default=None, help="detector .onnx to measure (default: shipped)")
     args = ap.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
     import torch
@@ -349,6 +352,7 @@ def main() -> None:
     from perception.pipeline import Perception, PerceptionParams, default_weights, draw
     from sim.camera import CameraConfig
     from sim.render import Renderer
+    from sim.world import load_world
 
     torch.set_num_threads(args.threads)
     con = Console()
@@ -356,14 +360,16 @@ def main() -> None:
         f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} CPUs, torch/onnxruntime threads {args.threads}"
     )
-    perc = Perception.load_default(PerceptionParams(threads=args.threads))
+    det_path = args.detector or default_weights()[0]
+    perc = (Perception.from_files(det_path, default_weights()[1], PerceptionParams(threads=args.threads))
+            if args.detector else Perception.load_default(PerceptionParams(threads=args.threads)))
     cam = CameraConfig()
     args.png.mkdir(parents=True, exist_ok=True)
     taus = [0.5, 0.6, 0.7, 0.8, 0.9]
     all_frames = []
-    for name in WORLDS:
+    for name in args.worlds:
         rng = np.random.default_rng(args.seed)
-        world = load_aws(name)
+        world = load_world("apartment") if name == "apartment" else load_aws(name)
         renderer = Renderer.from_world(world)
         views = []
         for pose in free_poses(world, rng, args.views * 3):
@@ -375,7 +381,7 @@ def main() -> None:
         all_frames += [v.frame for v in views[:10]]
         if args.only_throughput:
             continue
-        det = eval_detector(OnnxDetector(default_weights()[0], conf_thr=0.05, threads=args.threads), views)
+        det = eval_detector(OnnxDetector(det_path, conf_thr=0.05, threads=args.threads), views)
         con.print(
             f"[bold]{name}[/]: {len(views)} views, {det['gt_instances']} objects of {det['classes']} classes; "
             f"box AP50 {det['box_ap50']:.3f}, mask AP50 {det['mask_ap50']:.3f}"

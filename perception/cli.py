@@ -35,6 +35,13 @@ def _common(p: argparse.ArgumentParser, minutes: float) -> None:
         help="where rendered frames are kept between runs (default cache/perception)",
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument(
+        "--data-seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        help="train on the frame caches of these render seeds (--frames each; default: --seed)",
+    )
 
 
 def _configure_detector(p: argparse.ArgumentParser) -> None:
@@ -57,13 +64,16 @@ def _frames(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     from perception.datagen import generate_cache
     from perception.train import load_cache
 
-    path = args.cache / f"frames_s{args.seed}_n{args.frames}.npz"
-    if not path.is_file():
-        worlds = args.worlds if args.worlds.is_dir() else None
-        with Progress() as bar:
-            task = bar.add_task(f"rendering {args.frames} randomized frames", total=args.frames)
-            generate_cache(path, args.frames, args.seed, worlds, progress=lambda n: bar.update(task, completed=n))
-    return load_cache([path])
+    paths = []
+    for seed in args.data_seeds or [args.seed]:
+        path = args.cache / f"frames_sim_s{seed}_n{args.frames}.npz"
+        if not path.is_file():
+            worlds = args.worlds if args.worlds.is_dir() else None
+            with Progress() as bar:
+                task = bar.add_task(f"rendering {args.frames} randomized frames (seed {seed})", total=args.frames)
+                generate_cache(path, args.frames, seed, worlds, progress=lambda n: bar.update(task, completed=n))
+        paths.append(path)
+    return load_cache(paths)
 
 
 def _validate(args: argparse.Namespace) -> str | None:

@@ -7,10 +7,11 @@ built furniture), non-COCO distractors, random lighting, random camera pose and
 intrinsics, and D435i-like depth noise. Each frame comes with ground-truth instance and
 class masks.
 
-The renderer here is a small ray caster on open3d's ``RaycastingScene`` (z-depth,
-Lambert shading, textures through UVs) used only to make training data; it is written
-against plain triangle arrays so any mesh source (the simulator's worlds, trimesh-loaded
-COLLADA files, primitives) can feed it.
+Frames are rendered by the simulator's own renderer (:class:`sim.render.Renderer`, the
+one behind the simulated robot's camera) at the camera's 640x480 with its depth-noise
+model, then resized as the detector resizes its input; scenes are plain triangle arrays
+so any mesh source (trimesh-loaded COLLADA files, :mod:`sim.shapes` templates,
+primitives) can feed it.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ __all__ = [
     "Frame",
     "load_aws_templates",
     "procedural_templates",
+    "sim_shape_templates",
     "random_room",
     "render",
     "add_depth_noise",
@@ -587,87 +589,131 @@ def random_room(
     return meshes, classes, np.array([L, Wd, Hh]), centres
 
 
-_scene_cache: dict[int, tuple[list[SceneMesh], object]] = {}
+# ----------------------------------------------------------------------------- the simulator's templates
+# sim.shapes templates (what the built-in apartment is made of), the COCO label each stands
+# for, its size range (x lo, x hi, y lo, y hi, z lo, z hi) and how it is placed
+_SIM_SHAPE_OBJECTS: tuple[tuple[str, str, tuple[float, float, float, float, float, float], str], ...] = (
+    ("chair", "chair", (0.4, 0.65, 0.4, 0.65, 0.8, 1.0), "floor"),
+    ("table", "dining table", (0.8, 1.8, 0.6, 1.0, 0.7, 0.8), "floor"),
+    ("couch", "couch", (0.8, 1.0, 1.4, 2.3, 0.75, 0.95), "floor"),
+    ("bed", "bed", (1.9, 2.1, 0.9, 1.8, 0.45, 0.7), "floor"),
+    ("tv", "tv", (0.15, 0.3, 0.7, 1.4, 0.45, 0.8), "small"),
+    ("refrigerator", "refrigerator", (0.6, 0.8, 0.6, 0.85, 1.6, 1.95), "floor"),
+    ("potted_plant", "potted plant", (0.3, 0.6, 0.3, 0.6, 0.5, 1.2), "floor"),
+    ("toilet", "toilet", (0.6, 0.75, 0.35, 0.45, 0.7, 0.85), "floor"),
+    ("sink", "sink", (0.4, 0.6, 0.5, 0.7, 0.8, 0.95), "floor"),
+    ("appliance", "oven", (0.55, 0.65, 0.55, 0.65, 0.8, 0.9), "floor"),
+    ("appliance", "microwave", (0.3, 0.4, 0.45, 0.55, 0.25, 0.35), "small"),
+    ("laptop", "laptop", (0.25, 0.35, 0.3, 0.4, 0.2, 0.28), "small"),
+    ("block", "book", (0.15, 0.3, 0.03, 0.06, 0.18, 0.28), "small"),
+    ("block", "book", (0.17, 0.25, 0.2, 0.28, 0.03, 0.05), "small"),
+    ("block", "suitcase", (0.2, 0.3, 0.4, 0.55, 0.55, 0.75), "floor"),
+    ("round", "cup", (0.07, 0.1, 0.07, 0.1, 0.08, 0.12), "small"),
+    ("round", "bottle", (0.06, 0.08, 0.06, 0.08, 0.22, 0.32), "small"),
+    ("round", "vase", (0.1, 0.15, 0.1, 0.15, 0.2, 0.35), "small"),
+    ("round", "bowl", (0.15, 0.22, 0.15, 0.22, 0.05, 0.09), "small"),
+    ("ball", "sports ball", (0.18, 0.25, 0.18, 0.25, 0.18, 0.25), "floor"),
+    ("wall_clock", "clock", (0.03, 0.06, 0.25, 0.4, 0.25, 0.4), "wall"),
+    ("teddy_bear", "teddy bear", (0.2, 0.3, 0.2, 0.3, 0.3, 0.4), "small"),
+)
+
+
+def sim_shape_templates(rng: np.random.Generator) -> list[ObjectTemplate]:
+    """One randomly sized and coloured instance of every COCO object of :mod:`sim.shapes`."""
+    from sim.mesh import box_mesh, cylinder_mesh, sphere_mesh, transform_mesh
+    from sim.shapes import template_parts
+    from sim.world import pose6_matrix
+
+    out: list[ObjectTemplate] = []
+    for shape, label, r, place in _SIM_SHAPE_OBJECTS:
+        size = (float(rng.uniform(r[0], r[1])), float(rng.uniform(r[2], r[3])), float(rng.uniform(r[4], r[5])))
+        if shape == "ball":
+            size = (size[0], size[0], size[0])
+        color = tuple(int(c) for c in rng.integers(15, 250, 3))
+        parts: list[SceneMesh] = []
+        for part in template_parts(shape, size, color):
+            if part.box is not None:
+                m = box_mesh(part.box)
+            elif part.cylinder is not None:
+                m = cylinder_mesh(*part.cylinder)
+            else:
+                assert part.sphere is not None
+                m = sphere_mesh(part.sphere)
+            m = transform_mesh(m, pose6_matrix(part.pose))
+            parts.append(SceneMesh(m.vertices, m.triangles, np.asarray(part.color, float) / 255.0))
+        v = np.vstack([p.vertices for p in parts])
+        out.append(ObjectTemplate(f"sim_{shape}_{label}", COCO_INDEX[label], parts, v.max(0) - v.min(0),
+                                  on_wall=place == "wall", small=place == "small", source="sim"))
+    return out
+
+
+# ----------------------------------------------------------------------------- rendering (the simulator's renderer)
+def _sim_geometries(meshes: list[SceneMesh]) -> tuple[list[object], dict[int, int]]:
+    """The scene as :class:`sim.world.Geometry` and the instance -> class table of the renderer."""
+    from sim.mesh import Mesh
+    from sim.render import BACKGROUND_CLASS
+    from sim.world import Geometry
+
+    geoms, lut = [], {}
+    for i, m in enumerate(meshes):
+        color = np.clip(np.asarray(m.color) * 255.0, 0, 255).astype(np.uint8)
+        uv = m.uv[m.triangles].astype(np.float32) if m.uv is not None and m.texture is not None else None
+        geoms.append(Geometry(f"m{i}", Mesh(m.vertices, m.triangles, color, uv, m.texture if uv is not None else None),
+                              m.instance_id, True, True))
+        if m.instance_id > 0:
+            lut[m.instance_id] = m.class_id if m.class_id >= 0 else BACKGROUND_CLASS
+    return geoms, lut
 
 
 def render(
     meshes: list[SceneMesh],
     K: CameraIntrinsics,
     T_world_camera: NDArray[np.float64],
-    rng: np.random.Generator,
-    light_dir: NDArray[np.float64] | None = None,
-    ambient: float = 0.45,
-) -> tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int32]]:
-    """Ray-cast colour (Lambert + ambient, textures), z-depth and instance ids."""
-    try:
-        import open3d as o3d
-    except ImportError as e:  # pragma: no cover
-        raise MissingDependencyError("open3d", purpose="rendering training data") from e
+    lighting: object | None = None,
+) -> tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int32], NDArray[np.float32]]:
+    """Colour, exact z-depth, instance ids and incidence cosines, rendered by :class:`sim.render.Renderer`.
 
-    scene = _scene_cache.get(id(meshes))
-    if scene is None or scene[0] is not meshes:
-        rs = o3d.t.geometry.RaycastingScene()
-        for m in meshes:
-            rs.add_triangles(
-                o3d.core.Tensor(m.vertices.astype(np.float32)), o3d.core.Tensor(m.triangles.astype(np.uint32))
-            )
-        _scene_cache.clear()
-        _scene_cache[id(meshes)] = scene = (meshes, rs)
-    scene = scene[1]
-    H, W = K.height, K.width
-    v, u = np.mgrid[0:H, 0:W]
-    d_cam = np.stack([(u + 0.5 - K.cx) / K.fx, (v + 0.5 - K.cy) / K.fy, np.ones_like(u, float)], -1).reshape(-1, 3)
-    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
-    d_w = d_cam @ R.T
-    rays = np.hstack([np.broadcast_to(t, d_w.shape), d_w]).astype(np.float32)
-    ans = scene.cast_rays(o3d.core.Tensor(rays))
-    t_hit = ans["t_hit"].numpy()
-    gid = ans["geometry_ids"].numpy().astype(np.int64)
-    pid = ans["primitive_ids"].numpy().astype(np.int64)
-    buv = ans["primitive_uvs"].numpy()
-    nrm = ans["primitive_normals"].numpy()
-    hit = np.isfinite(t_hit)
-    depth = np.where(hit, t_hit, 0.0).astype(np.float32)  # direction has unit z in the camera: t = z
-    inst_of = np.array([m.instance_id for m in meshes] + [0])
-    gsafe = np.where(hit, gid, len(meshes))
-    instance = inst_of[gsafe].astype(np.int32)
-    albedo = np.zeros((H * W, 3))
-    for k, m in enumerate(meshes):
-        sel = np.flatnonzero(gsafe == k)
-        if sel.size == 0:
-            continue
-        if m.texture is not None and m.uv is not None:
-            tri = m.triangles[pid[sel]]
-            b1, b2 = buv[sel, 0:1], buv[sel, 1:2]
-            uv = (1 - b1 - b2) * m.uv[tri[:, 0]] + b1 * m.uv[tri[:, 1]] + b2 * m.uv[tri[:, 2]]
-            th, tw = m.texture.shape[:2]
-            tx = (np.mod(uv[:, 0], 1.0) * (tw - 1)).astype(np.int64)
-            ty = ((1 - np.mod(uv[:, 1], 1.0)) * (th - 1)).astype(np.int64)
-            albedo[sel] = m.texture[ty, tx] / 255.0 * m.color
-        else:
-            albedo[sel] = m.color
-    if light_dir is None:
-        light_dir = np.array([0.3, 0.2, 1.0])
-    ld = light_dir / np.linalg.norm(light_dir)
-    shade = ambient + (1 - ambient) * np.abs(nrm @ ld)
-    img = albedo * shade[:, None]
-    img[~hit] = 0.0
-    return (np.clip(img, 0, 1) * 255).astype(np.uint8).reshape(H, W, 3), depth.reshape(H, W), instance.reshape(H, W)
+    The simulator's own renderer (same shading, same pixel model as the simulated robot's
+    camera) so that training frames and the frames the robot sees differ only in what is
+    randomized. Builds the ray-casting scene once per list of meshes.
+    """
+    from sim.render import Lighting, Renderer
+
+    cached = _renderer_cache.get("scene")
+    if cached is None or cached[0] is not meshes:
+        geoms, lut = _sim_geometries(meshes)
+        cached = (meshes, Renderer(geoms, lut, nthreads=1))  # type: ignore[arg-type]
+        _renderer_cache["scene"] = cached
+    res = cached[1].render(T_world_camera, K, lighting if lighting is not None else Lighting())
+    return res.color, res.depth_m, res.instance_id, res.cos_incidence
+
+
+_renderer_cache: dict[str, tuple[list[SceneMesh], object]] = {}
+
+
+def _random_lighting(rng: np.random.Generator) -> object:
+    from sim.render import Lighting
+
+    return Lighting(
+        ambient=float(rng.uniform(0.3, 0.65)),
+        sun=float(rng.uniform(0.1, 0.5)),
+        sun_dir=(float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), -float(rng.uniform(0.3, 1.5))),
+        headlight=float(rng.uniform(0.05, 0.4)),
+        tint=tuple(float(t) for t in rng.uniform(0.85, 1.15, 3)),  # type: ignore[arg-type]
+        background=tuple(int(c) for c in rng.integers(0, 256, 3)),  # type: ignore[arg-type]
+    )
 
 
 def add_depth_noise(
-    depth: NDArray[np.float32], rng: np.random.Generator, max_range_m: float = 8.0
+    depth: NDArray[np.float32], cos_incidence: NDArray[np.float32], rng: np.random.Generator
 ) -> NDArray[np.float32]:
-    """D435i-like depth: error growing with z squared, dropouts at depth edges and far away."""
-    d = depth.copy()
-    sigma = 0.002 + 0.003 * d**2 * rng.uniform(0.5, 1.5)
-    d = d + rng.normal(0, 1, d.shape).astype(np.float32) * sigma.astype(np.float32)
-    gy = np.abs(np.diff(depth, axis=0, prepend=depth[:1]))
-    gx = np.abs(np.diff(depth, axis=1, prepend=depth[:, :1]))
-    edge = (np.maximum(gx, gy) > 0.1) & (rng.random(d.shape) < 0.5)
-    drop = rng.random(d.shape) < rng.uniform(0.0, 0.02)
-    d[edge | drop | (depth > max_range_m) | (depth <= 0)] = 0.0
-    return d.astype(np.float32)
+    """D435-like depth, the simulated camera's model (:func:`sim.camera.apply_depth_noise`) with a random strength."""
+    from sim.camera import CameraConfig, DepthNoiseConfig, apply_depth_noise
+
+    cfg = CameraConfig(noise=DepthNoiseConfig(subpixel=float(rng.uniform(0.05, 0.15)),
+                                              edge_dropout=float(rng.uniform(0.3, 0.8)),
+                                              random_dropout=float(rng.uniform(0.0, 0.01))))
+    return apply_depth_noise(depth, cos_incidence, cfg, rng)
 
 
 def _photometric(img: NDArray[np.uint8], rng: np.random.Generator) -> NDArray[np.uint8]:
@@ -675,6 +721,69 @@ def _photometric(img: NDArray[np.uint8], rng: np.random.Generator) -> NDArray[np
     x = x * rng.uniform(0.6, 1.3) * rng.uniform(0.85, 1.15, 3) + rng.uniform(-0.05, 0.05)
     x = x + rng.normal(0, rng.uniform(0.0, 0.03), x.shape)
     return (np.clip(x, 0, 1) * 255).astype(np.uint8)
+
+
+def _camera_pose(rng: np.random.Generator, room: NDArray[np.float64], target: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    """An optical-frame pose (camera -> world) looking roughly at ``target``, and the camera height.
+
+    Most views are robot-like (the D435i 0.38-0.52 m above the floor, pitched a little down,
+    the object somewhere in the field of view); the rest look at the target from anywhere
+    between 0.25 and 1.4 m, as a hand-held or taller robot's camera would.
+    """
+    robot_like = rng.random() < 0.6
+    cam_h = float(rng.uniform(0.38, 0.52) if robot_like else rng.uniform(0.25, 1.4))
+    pos = np.array([room[0] / 2, room[1] / 2, cam_h])
+    for _try in range(10):
+        pos = np.array([rng.uniform(0.3, room[0] - 0.3), rng.uniform(0.3, room[1] - 0.3), cam_h])
+        if 1.0 < np.linalg.norm(target[:2] - pos[:2]) < 5.0:
+            break
+    if robot_like:
+        yaw = math.atan2(target[1] - pos[1], target[0] - pos[0]) + rng.uniform(-0.45, 0.45)
+        pitch = rng.uniform(0.04, 0.22)  # down
+        fwd = np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), -math.sin(pitch)])
+    else:
+        fwd = target - pos
+        fwd[2] = np.clip(fwd[2], -0.6 * np.linalg.norm(fwd[:2]), 0.3 * np.linalg.norm(fwd[:2]))
+        fwd /= np.linalg.norm(fwd)
+    left = np.cross([0, 0, 1.0], fwd)
+    left /= np.linalg.norm(left)
+    up = np.cross(fwd, left)
+    roll = rng.normal(0, 0.03)
+    x_cam = -left * math.cos(roll) + up * math.sin(roll)
+    y_cam = np.cross(fwd, x_cam)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x_cam, y_cam, fwd, pos
+    return T, cam_h
+
+
+def _camera_intrinsics(rng: np.random.Generator) -> CameraIntrinsics:
+    """The simulated D435i colour camera (640x480, 69.4 x 42.5 deg) with a few percent of jitter."""
+    from sim.camera import CameraConfig
+
+    base = CameraConfig()
+    k = CameraConfig(hfov_deg=base.hfov_deg * rng.uniform(0.96, 1.04),
+                     vfov_deg=base.vfov_deg * rng.uniform(0.96, 1.04)).intrinsics()
+    return CameraIntrinsics(k.width, k.height, k.fx, k.fy, k.cx + rng.uniform(-4, 4), k.cy + rng.uniform(-4, 4))
+
+
+def _downsample(
+    color: NDArray[np.uint8], depth: NDArray[np.float32], instance: NDArray[np.int32], K: CameraIntrinsics,
+    width: int, height: int,
+) -> tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int32], CameraIntrinsics]:
+    """Full-resolution render -> ``width`` x ``height``: colour as the detector resizes it, depth and ids sampled."""
+    import cv2
+
+    if (K.width, K.height) == (width, height):
+        return color, depth, instance, K
+    fx, fy = K.width / width, K.height / height
+    color = cv2.resize(color, (width, height), interpolation=cv2.INTER_AREA)
+    if fx == int(fx) and fy == int(fy):
+        depth, instance = depth[:: int(fy), :: int(fx)], instance[:: int(fy), :: int(fx)]
+    else:
+        depth = cv2.resize(depth, (width, height), interpolation=cv2.INTER_NEAREST)
+        instance = cv2.resize(instance, (width, height), interpolation=cv2.INTER_NEAREST)
+    Ks = CameraIntrinsics(width, height, K.fx / fx, K.fy / fy, K.cx / fx, K.cy / fy)
+    return np.ascontiguousarray(color), np.ascontiguousarray(depth), np.ascontiguousarray(instance), Ks
 
 
 def generate(
@@ -685,41 +794,28 @@ def generate(
     height: int = 240,
     views_per_room: int = 8,
 ) -> Iterator[Frame]:
-    """Render ``n_frames`` randomized frames (several camera poses per room)."""
+    """Render ``n_frames`` randomized frames (several camera poses per room).
+
+    Each view is rendered at the simulated camera's 640x480 by the simulator's renderer,
+    with its depth-noise model and colour grain, then brought to ``width`` x ``height``.
+    """
     if not library:
         raise ModelError("the object library is empty: no templates to place")
     made = 0
     while made < n_frames:
-        lib = library + procedural_templates(rng)  # fresh procedural sizes/colours per room
+        # fresh procedural sizes/colours per room
+        lib = library + procedural_templates(rng) + sim_shape_templates(rng)
         meshes, classes, room, centres = random_room(rng, lib)
         if not centres:
             continue
-        light = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.3, 1.5)])
-        ambient = float(rng.uniform(0.25, 0.6))
+        lighting = _random_lighting(rng)
         for _ in range(views_per_room):
             if made >= n_frames:
                 break
-            K0 = d435i_intrinsics(width, height)
-            f = K0.fx * rng.uniform(0.93, 1.07)
-            K = CameraIntrinsics(width, height, f, f, K0.cx + rng.uniform(-4, 4), K0.cy + rng.uniform(-4, 4))
+            K = _camera_intrinsics(rng)
             target = centres[int(rng.integers(len(centres)))] + rng.normal(0, [0.3, 0.3, 0.1])
-            cam_h = float(rng.uniform(0.25, 1.4))
-            for _try in range(10):
-                pos = np.array([rng.uniform(0.3, room[0] - 0.3), rng.uniform(0.3, room[1] - 0.3), cam_h])
-                if 1.2 < np.linalg.norm(target[:2] - pos[:2]) < 5.0:
-                    break
-            fwd = target - pos
-            fwd[2] = np.clip(fwd[2], -0.6 * np.linalg.norm(fwd[:2]), 0.3 * np.linalg.norm(fwd[:2]))
-            fwd /= np.linalg.norm(fwd)
-            left = np.cross([0, 0, 1.0], fwd)
-            left /= np.linalg.norm(left)
-            up = np.cross(fwd, left)
-            roll = rng.normal(0, 0.03)
-            x_cam = -left * math.cos(roll) + up * math.sin(roll)
-            y_cam = np.cross(fwd, x_cam)
-            T = np.eye(4)
-            T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x_cam, y_cam, fwd, pos
-            color, depth, instance = render(meshes, K, T, rng, light, ambient)
+            T, cam_h = _camera_pose(rng, room, target)
+            color, depth, instance, cos_inc = render(meshes, K, T, lighting)
             ids, counts = np.unique(instance[instance > 0], return_counts=True)
             if (
                 np.count_nonzero((depth > 0) & (depth < 0.4)) > 0.1 * depth.size
@@ -727,7 +823,11 @@ def generate(
                 or counts.max() > 0.45 * depth.size
             ):
                 continue  # camera inside or against something, or nothing to see
-            yield Frame(_photometric(color, rng), add_depth_noise(depth, rng), instance, classes, K, T, cam_h)
+            grain = rng.standard_normal(color.shape[:2], dtype=np.float32)[..., None] * np.float32(rng.uniform(0, 4))
+            color = np.clip(color.astype(np.float32) + grain, 0, 255).astype(np.uint8)
+            noisy = add_depth_noise(depth, cos_inc, rng)
+            c, d, i, Ks = _downsample(_photometric(color, rng), noisy, instance, K, width, height)
+            yield Frame(c, d, i, classes, Ks, T, cam_h)
             made += 1
 
 

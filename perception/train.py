@@ -124,6 +124,31 @@ def _giou(a, b):  # type: ignore[no-untyped-def]
     return iou - (c - union) / c, iou
 
 
+def _zoom(
+    img: NDArray[np.uint8], cls: NDArray[np.int64], masks: NDArray[np.bool_], z: float, rng: np.random.Generator
+) -> tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int64], NDArray[np.bool_]]:
+    """A random ``1/z`` crop of an image and its instance masks resized back; boxes from the cropped masks."""
+    import cv2
+
+    H, W = img.shape[:2]
+    ch, cw = int(round(H / z)), int(round(W / z))
+    y0, x0 = int(rng.integers(0, H - ch + 1)), int(rng.integers(0, W - cw + 1))
+    out = cv2.resize(img[y0 : y0 + ch, x0 : x0 + cw], (W, H), interpolation=cv2.INTER_LINEAR)
+    boxes, keep, ms = [], [], []
+    for k in range(len(masks)):
+        m = cv2.resize(masks[k, y0 : y0 + ch, x0 : x0 + cw].astype(np.uint8), (W, H),
+                       interpolation=cv2.INTER_NEAREST).astype(bool)
+        if np.count_nonzero(m) < 40:
+            continue
+        ys, xs = np.nonzero(m)
+        boxes.append([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
+        keep.append(k)
+        ms.append(m)
+    if not keep:
+        return out, np.zeros((0, 4), np.float32), np.zeros(0, np.int64), np.zeros((0, H, W), bool)
+    return out, np.array(boxes, np.float32), cls[keep], np.stack(ms)
+
+
 def train_detector(
     cache: dict[str, NDArray],
     out_path: Path,
@@ -134,8 +159,13 @@ def train_detector(
     cfg: DetectorConfig | None = None,
     progress: Progress | None = None,
     init: Path | None = None,
+    zoom: float = 1.6,
 ) -> TrainReport:
-    """Train the YOLO-seg network for ``minutes`` of wall time and save fp16 weights."""
+    """Train the YOLO-seg network for ``minutes`` of wall time and save fp16 weights.
+
+    Augmentation: horizontal flips, and on half the images a random crop enlarged back
+    to the input size by up to ``zoom`` (objects seen nearer than the renders show them).
+    """
     import time
 
     import torch
@@ -169,6 +199,8 @@ def train_detector(
         for i, fl in zip(idx, flips, strict=True):
             img = colors[i]
             b, c, m = targets[i]
+            if zoom > 1.0 and rng.random() < 0.5:
+                img, b, c, m = _zoom(img, c, m, float(rng.uniform(1.0, zoom)), rng)
             if fl:
                 img = img[:, ::-1]
                 m = m[:, :, ::-1]

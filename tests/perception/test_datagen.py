@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from perception.datagen import _box, d435i_intrinsics, generate, procedural_templates, render
+from perception.datagen import _box, d435i_intrinsics, generate, procedural_templates, render, sim_shape_templates
 from perception.pointnet import BACKGROUND, BOUNDARY, OBJECT
-from perception.train import detector_targets, pointnet_targets
+from perception.train import _zoom, detector_targets, pointnet_targets
+from semnav.coco import COCO_CLASSES
 
 
 def test_a_box_at_two_metres_renders_with_exact_depth_and_instance() -> None:
@@ -17,18 +18,21 @@ def test_a_box_at_two_metres_renders_with_exact_depth_and_instance() -> None:
     # camera at the origin looking along +x (optical z = world x, x = -y, y = -z)
     T = np.eye(4)
     T[:3, :3] = [[0, 0, 1], [-1, 0, 0], [0, -1, 0]]
-    color, depth, inst = render([wall, box], K, T, np.random.default_rng(0))
+    color, depth, inst, cos_inc = render([wall, box], K, T)
     assert inst[24, 32] == 1 and inst[2, 2] == 0
     assert abs(depth[24, 32] - 2.0) < 1e-4 and abs(depth[2, 2] - 4.95) < 1e-3
     assert color[24, 32, 0] > 100 and color[24, 32, 1] == 0
+    assert abs(cos_inc[24, 32]) > 0.99  # the box face is seen head-on
 
 
 def test_generated_frames_and_their_targets_are_consistent() -> None:
     rng = np.random.default_rng(3)
-    frames = list(generate(2, rng, procedural_templates(np.random.default_rng(1)), 96, 72, views_per_room=2))
+    frames = list(generate(2, rng, procedural_templates(np.random.default_rng(1)), 160, 120, views_per_room=2))
     assert len(frames) == 2
     for f in frames:
-        assert f.color.shape == (72, 96, 3) and f.depth_m.shape == (72, 96)
+        assert f.color.shape == (120, 160, 3) and f.depth_m.shape == (120, 160)
+        # rendered at the simulated camera's 640x480, intrinsics scaled with the image
+        assert f.intrinsics.width == 160 and abs(f.intrinsics.fy / f.intrinsics.fx - 1.33) < 0.1
         classes = np.full(max(f.class_of_instance) + 1, -1)
         for k, c in f.class_of_instance.items():
             classes[k] = c
@@ -47,3 +51,23 @@ def test_pointnet_targets_mark_boundaries_between_instances() -> None:
     lab = pointnet_targets(inst, vu)
     assert (lab[:, 0] == BACKGROUND).all() and (lab[:, 1] == OBJECT).all()
     assert (lab[:, 2] == BOUNDARY).all() and (lab[:, 3] == BOUNDARY).all() and (lab[:, 4] == OBJECT).all()
+
+
+def test_the_simulators_templates_are_coco_objects_of_their_size_range() -> None:
+    tpls = sim_shape_templates(np.random.default_rng(0))
+    assert {COCO_CLASSES[t.class_id] for t in tpls} >= {"chair", "refrigerator", "book", "suitcase", "cup", "clock"}
+    fridge = next(t for t in tpls if COCO_CLASSES[t.class_id] == "refrigerator")
+    assert 1.6 <= fridge.size_m[2] <= 1.95 and not fridge.small
+    assert next(t for t in tpls if COCO_CLASSES[t.class_id] == "clock").on_wall
+
+
+def test_zoom_augmentation_keeps_boxes_on_their_masks() -> None:
+    masks = np.zeros((2, 48, 64), bool)
+    masks[0, 10:20, 10:30] = True
+    masks[1, 40:48, 0:8] = True
+    img = np.zeros((48, 64, 3), np.uint8)
+    out, boxes, cls, ms = _zoom(img, np.array([3, 5]), masks, 1.5, np.random.default_rng(0))
+    assert out.shape == img.shape and len(boxes) == len(cls) == len(ms) >= 1
+    for b, m in zip(boxes, ms, strict=True):
+        ys, xs = np.nonzero(m)
+        assert (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1) == tuple(b)
