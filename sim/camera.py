@@ -84,7 +84,10 @@ def apply_depth_noise(depth_m: NDArray[np.float32], cos_incidence: NDArray[np.fl
 
     Per pixel: missing if outside [min_range, max_range], seen at a grazing angle, at
     random (``random_dropout``) or, with probability ``edge_dropout``, next to a depth
-    jump; otherwise z + N(0, sigma(z)) quantised to ``quantum_m``.
+    jump; otherwise z + N(0, sigma(z)) quantised to ``quantum_m``. One integer drawn from
+    ``rng`` seeds the frame: each pixel's uniform and normal come from a 64-bit hash of
+    (seed, pixel) (SplitMix64, normals by the ziggurat), about 3x faster than drawing
+    two full-frame arrays from ``rng``.
     """
     from sim.shading import depth_noise_kernel
 
@@ -95,9 +98,8 @@ def apply_depth_noise(depth_m: NDArray[np.float32], cos_incidence: NDArray[np.fl
     if not n.enabled:
         valid = (depth >= cfg.min_range_m) & (depth <= cfg.max_range_m)
         return np.where(valid, depth, np.float32(0.0)).astype(np.float32)
-    gauss = rng.standard_normal(depth.shape, dtype=np.float32)
-    uni = rng.random(depth.shape, dtype=np.float32)
-    depth_noise_kernel()(depth, cos_inc, gauss, uni, np.float32(cfg.min_range_m), np.float32(cfg.max_range_m),
+    seed = np.uint64(rng.integers(2**63))  # the per-pixel draws are hashes of (seed, pixel)
+    depth_noise_kernel()(depth, cos_inc, seed, np.float32(cfg.min_range_m), np.float32(cfg.max_range_m),
                          np.float32(n.subpixel / (n.depth_focal_px * n.baseline_m)), np.float32(n.edge_jump_ratio),
                          np.float32(n.edge_dropout), np.float32(n.grazing_cos),
                          np.float32(1.0 - n.random_dropout), np.float32(n.quantum_m), out)

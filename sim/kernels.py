@@ -9,7 +9,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["rays", "depth_noise", "block_flags", "gather", "shade_blocks", "add_grain"]
+__all__ = ["rays", "depth_noise", "standard_normal", "block_flags", "gather", "shade_blocks", "add_grain"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -20,26 +20,105 @@ def rays(d_cam, R, origin, out):  # pragma: no cover (compiled)
             out[i, c] = origin[c]
             out[i, 3 + c] = R[c, 0] * x + R[c, 1] * y + R[c, 2] * z
 
+def _ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Marsaglia & Tsang (2000), "The ziggurat method for generating random variables", 128 layers."""
+    dn = tn = 3.442619855899
+    m1 = 2147483648.0
+    vn = 9.91256303526217e-3
+    kn, wn, fn = np.zeros(128, np.int64), np.zeros(128), np.zeros(128)
+    q = vn / np.exp(-0.5 * dn * dn)
+    kn[0] = int((dn / q) * m1)
+    wn[0], wn[127] = q / m1, dn / m1
+    fn[0], fn[127] = 1.0, np.exp(-0.5 * dn * dn)
+    for i in range(126, 0, -1):
+        dn = np.sqrt(-2.0 * np.log(vn / dn + np.exp(-0.5 * dn * dn)))
+        kn[i + 1] = int((dn / tn) * m1)
+        tn = dn
+        fn[i] = np.exp(-0.5 * dn * dn)
+        wn[i] = dn / m1
+    return kn, wn, fn
+
+
+_KN, _WN, _FN = _ziggurat_tables()
+_ZIG_R = 3.442619855899
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+@numba.njit(cache=True, nogil=True)
+def _mix64(x):  # pragma: no cover (compiled)
+    """SplitMix64's finaliser: a well-mixed 64-bit hash of ``x`` (Steele et al. 2014)."""
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@numba.njit(cache=True, nogil=True)
+def _uniform(x):  # pragma: no cover (compiled)
+    """[0, 1) from the top 53 bits."""
+    return np.float64(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def depth_noise(depth, cos_inc, gauss, uni, z_min, z_max, k_sigma, jump_ratio, edge_dropout, grazing_cos,
+def _normal(x):  # pragma: no cover (compiled)
+    """N(0, 1) from the 64-bit hash ``x`` by the ziggurat: the low 7 bits pick the layer, the high
+    32 the signed abscissa; the rare draws outside the layer's box re-hash ``x`` for more bits."""
+    while True:
+        iz = np.int64(x & np.uint64(127))
+        hz = np.int64(np.int32(np.uint32(x >> np.uint64(32))))
+        if abs(hz) < _KN[iz]:
+            return hz * _WN[iz]
+        x = _mix64(x + _GOLDEN)
+        if iz == 0:  # the tail beyond r
+            while True:
+                u1 = _uniform(x)
+                x = _mix64(x + _GOLDEN)
+                u2 = _uniform(x)
+                x = _mix64(x + _GOLDEN)
+                t = -np.log(1.0 - u1) / _ZIG_R
+                y = -np.log(1.0 - u2)
+                if y + y >= t * t:
+                    return _ZIG_R + t if hz > 0 else -_ZIG_R - t
+        v = hz * _WN[iz]
+        if _FN[iz] + _uniform(x) * (_FN[iz - 1] - _FN[iz]) < np.exp(-0.5 * v * v):
+            return v
+        x = _mix64(x + _GOLDEN)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def standard_normal(seed, out):  # pragma: no cover (compiled)
+    """Fill ``out`` (flat float32) with N(0, 1): value ``i`` comes from the hash of (seed, i)."""
+    s = np.uint64(seed)
+    for i in range(out.shape[0]):
+        out[i] = _normal(_mix64(s + np.uint64(i) * _GOLDEN))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dropout, grazing_cos,
                 keep_below, quantum, out):  # pragma: no cover (compiled)
+    """D435-like depth per pixel: one uniform (dropouts) and, for kept pixels, one normal (error),
+    both from one 64-bit hash of (seed, pixel), so a frame's noise depends on its seed alone."""
     h, w = depth.shape
+    s = np.uint64(seed)
+    inv_quantum = 1.0 / quantum if quantum > 0 else 0.0
     for r in range(h):
         for c in range(w):
-            z = depth[r, c]
-            ok = z >= z_min and z <= z_max and abs(cos_inc[r, c]) >= grazing_cos and uni[r, c] < keep_below
-            if ok and edge_dropout > 0 and uni[r, c] < edge_dropout:
-                for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0)):
-                    rr, cc = r + dr, c + dc
-                    if 0 <= rr < h and 0 <= cc < w:
-                        zn = depth[rr, cc]
-                        if abs(zn - z) > jump_ratio * min(z, zn):
-                            ok = False
-                            break
+            x = _mix64(s + np.uint64(r * w + c) * _GOLDEN)
+            uni = np.float64((x >> np.uint64(7)) & np.uint64(0xFFFFFF)) * (1.0 / 16777216.0)  # bits the
+            z = depth[r, c]  # ziggurat's first try leaves unused (it reads bits 0-6 and 32-63)
+            ok = z >= z_min and z <= z_max and abs(cos_inc[r, c]) >= grazing_cos and uni < keep_below
+            if ok and uni < edge_dropout:  # next to a depth jump (4-neighbourhood)
+                if c + 1 < w and abs(depth[r, c + 1] - z) > jump_ratio * min(z, depth[r, c + 1]):
+                    ok = False
+                elif c > 0 and abs(depth[r, c - 1] - z) > jump_ratio * min(z, depth[r, c - 1]):
+                    ok = False
+                elif r + 1 < h and abs(depth[r + 1, c] - z) > jump_ratio * min(z, depth[r + 1, c]):
+                    ok = False
+                elif r > 0 and abs(depth[r - 1, c] - z) > jump_ratio * min(z, depth[r - 1, c]):
+                    ok = False
             if ok:
-                zz = z + gauss[r, c] * k_sigma * z * z
+                zz = z + np.float32(_normal(x)) * k_sigma * z * z
                 if quantum > 0:
-                    zz = np.floor(zz / quantum + 0.5) * quantum
+                    zz = np.floor(zz * inv_quantum + 0.5) * quantum
                 out[r, c] = zz
             else:
                 out[r, c] = 0.0
@@ -168,9 +247,9 @@ def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, nbx, nby, fx, fy, cx, cy, st
                         flags[by, bx] = 1
 
 @numba.njit(cache=True, nogil=True)
-def gather(flags, step, width, height, d_cam, R, origin, pos, rays):  # pragma: no cover (compiled)
-    """Rays (origin, direction in ``map``) of every pixel of the flagged blocks; ``pos[i]`` = the
-    row of pixel ``i`` in ``rays``. Returns how many rays."""
+def gather(flags, step, width, height, d_cam, R, origin, idx, rays):  # pragma: no cover (compiled)
+    """Rays (origin, direction in ``map``) of every pixel of the flagged blocks; ``idx[k]`` = the
+    pixel of ray ``k``. Returns how many rays."""
     nby, nbx = flags.shape
     n = 0
     for by in range(nby):
@@ -180,7 +259,7 @@ def gather(flags, step, width, height, d_cam, R, origin, pos, rays):  # pragma: 
             for v in range(by * step, min((by + 1) * step, height)):
                 for u in range(bx * step, min((bx + 1) * step, width)):
                     i = v * width + u
-                    pos[i] = n
+                    idx[n] = i
                     x, y, z = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]
                     for c in range(3):
                         rays[n, c] = origin[c]
@@ -191,21 +270,64 @@ def gather(flags, step, width, height, d_cam, R, origin, pos, rays):  # pragma: 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, invalid_id, d_cam, R32, inv_len, R,
-                 origin, fx, fy, cx, cy, tri_v, pos, f_t, f_gid, f_prim, f_uv, f_normal, offsets, tri_color,
+                 origin, fx, fy, cx, cy, tri_v, idx, f_t, f_gid, f_prim, f_uv, f_normal, offsets, tri_color,
                  tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h, geom_instance, class_lut, background, ambient,
                  sun_w, sun, headlight, tint, color_out, depth_out, cos_out, inst_out,
                  cls_out):  # pragma: no cover (compiled)
     """Colour, z depth, incidence cosine and masks of every pixel.
 
-    Pixels of flagged blocks take their hit from open3d's ``cast_rays`` (row ``pos[i]`` of
-    ``f_*``); pixels of kept blocks meet the triangle their block's corners hit, in closed
-    form: Moller-Trumbore, with the barycentrics open3d reports (u weighs vertex 1, v
-    vertex 2). The ray through pixel (u, v) is D = d0 + u du + v dv, so every term is a dot
-    product of D with a per-block vector. Colour: albedo (texture at the hit's UV, nearest
-    texel, or the base colour) x (ambient + sun + headlight Lambert) x tint.
+    Pixels of flagged blocks take their hit from open3d's ``cast_rays`` (row ``k`` of ``f_*``
+    is pixel ``idx[k]``); pixels of kept blocks meet the triangle their block's corners hit,
+    in closed form: Moller-Trumbore, with the barycentrics open3d reports (u weighs vertex 1,
+    v vertex 2). The ray through pixel (u, v) is D = d0 + u du + v dv, so every term is a
+    dot product of D with a per-block vector. Colour: albedo (texture at the hit's UV,
+    nearest texel, or the base colour) x (ambient + sun + headlight Lambert) x tint.
     """
-    nby, nbx = flags.shape
-    nc = nbx + 1
+    miss = geom_instance[geom_instance.shape[0] - 1]
+    for k in range(idx.shape[0]):  # the cast pixels
+        i = idx[k]
+        g = f_gid[k]
+        if g == invalid_id:
+            depth_out[i] = 0.0
+            cos_out[i] = 0.0
+            inst_out[i] = miss
+            cls_out[i] = class_lut[miss]
+            for c in range(3):
+                color_out[i, c] = background[c]
+            continue
+        depth_out[i] = f_t[k]
+        nx, ny, nz = f_normal[k, 0], f_normal[k, 1], f_normal[k, 2]
+        ux, uy, uz = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]  # the ray in map: R @ d_cam
+        dn = (nx * (R32[0, 0] * ux + R32[0, 1] * uy + R32[0, 2] * uz)
+              + ny * (R32[1, 0] * ux + R32[1, 1] * uy + R32[1, 2] * uz)
+              + nz * (R32[2, 0] * ux + R32[2, 1] * uy + R32[2, 2] * uz)) * inv_len[i]
+        if dn > 0:  # seen from behind: light the side facing the camera
+            nx, ny, nz, dn = -nx, -ny, -nz, -dn
+        cos_out[i] = -dn
+        tri = offsets[g] + f_prim[k]
+        r, gg, b = tri_color[tri, 0], tri_color[tri, 1], tri_color[tri, 2]
+        tex = tri_tex[tri]
+        if tex >= 0:
+            b1, b2 = f_uv[k, 0], f_uv[k, 1]
+            u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
+            tu = u0 + (tri_uv[tri, 1, 0] - u0) * b1 + (tri_uv[tri, 2, 0] - u0) * b2
+            tv = v0 + (tri_uv[tri, 1, 1] - v0) * b1 + (tri_uv[tri, 2, 1] - v0) * b2
+            tu -= np.floor(tu)
+            tv -= np.floor(tv)
+            w, h = tex_w[tex], tex_h[tex]
+            base = tex_off[tex] + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
+            r *= tex_data[base] / 255.0
+            gg *= tex_data[base + 1] / 255.0
+            b *= tex_data[base + 2] / 255.0
+        light = ambient + sun_w * max(nx * sun[0] + ny * sun[1] + nz * sun[2], 0.0) - headlight * dn
+        vals = (r * light * tint[0], gg * light * tint[1], b * light * tint[2])
+        for c in range(3):
+            x = vals[c] * 255.0 + 0.5
+            color_out[i, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+        ins = geom_instance[g]
+        inst_out[i] = ins
+        cls_out[i] = class_lut[ins]
+
     d0 = np.empty(3)
     du = np.empty(3)
     dv = np.empty(3)
@@ -213,14 +335,28 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, invalid_id
         du[c] = R[c, 0] / fx
         dv[c] = R[c, 1] / fy
         d0[c] = R[c, 2] - cx * du[c] - cy * dv[c]
-    coef = np.empty(nby * nbx * 13)
-    vec = np.empty((4, 3))
-    for by in range(nby):
+    nby, nbx = flags.shape
+    nc = nbx + 1
+    for by in range(nby):  # the kept blocks
+        v_lo, v_hi = by * step, min((by + 1) * step, height)
         for bx in range(nbx):
-            i0 = by * nc + bx
-            if flags[by, bx] != 0 or c_gid[i0] == invalid_id:
+            if flags[by, bx] != 0:
                 continue
-            tri = offsets[c_gid[i0]] + c_prim[i0]
+            u_lo, u_hi = bx * step, min((bx + 1) * step, width)
+            i0 = by * nc + bx
+            g = c_gid[i0]
+            if g == invalid_id:
+                for v in range(v_lo, v_hi):
+                    for u in range(u_lo, u_hi):
+                        i = v * width + u
+                        depth_out[i] = 0.0
+                        cos_out[i] = 0.0
+                        inst_out[i] = miss
+                        cls_out[i] = class_lut[miss]
+                        for c in range(3):
+                            color_out[i, c] = background[c]
+                continue
+            tri = offsets[g] + c_prim[i0]
             ax, ay, az = tri_v[tri, 0, 0], tri_v[tri, 0, 1], tri_v[tri, 0, 2]
             e1x, e1y, e1z = tri_v[tri, 1, 0] - ax, tri_v[tri, 1, 1] - ay, tri_v[tri, 1, 2] - az
             e2x, e2y, e2z = tri_v[tri, 2, 0] - ax, tri_v[tri, 2, 1] - ay, tri_v[tri, 2, 2] - az
@@ -228,96 +364,68 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, invalid_id
             qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x  # T x e1
             mx, my, mz = e2y * e1z - e2z * e1y, e2z * e1x - e2x * e1z, e2x * e1y - e2y * e1x  # e2 x e1
             wx, wy, wz = e2y * tz - e2z * ty, e2z * tx - e2x * tz, e2x * ty - e2y * tx  # e2 x T
-            vec[0, 0], vec[0, 1], vec[0, 2] = mx, my, mz
-            vec[1, 0], vec[1, 1], vec[1, 2] = wx, wy, wz
-            vec[2, 0], vec[2, 1], vec[2, 2] = qx, qy, qz
-            vec[3, 0], vec[3, 1], vec[3, 2] = c_normal[i0, 0], c_normal[i0, 1], c_normal[i0, 2]
-            # det = D.(e2 x e1), u = D.(e2 x T) / det, v = D.(T x e1) / det, t = e2.(T x e1) / det, n.D
-            j0 = (by * nbx + bx) * 13
-            for j in range(4):
-                coef[j0 + 3 * j] = vec[j, 0] * d0[0] + vec[j, 1] * d0[1] + vec[j, 2] * d0[2]
-                coef[j0 + 3 * j + 1] = vec[j, 0] * du[0] + vec[j, 1] * du[1] + vec[j, 2] * du[2]
-                coef[j0 + 3 * j + 2] = vec[j, 0] * dv[0] + vec[j, 1] * dv[1] + vec[j, 2] * dv[2]
-            coef[j0 + 12] = qx * e2x + qy * e2y + qz * e2z
-    miss = geom_instance[geom_instance.shape[0] - 1]
-    for v in range(height):
-        by = v // step
-        for u in range(width):
-            bx = u // step
-            i = v * width + u
-            if flags[by, bx] != 0:
-                k = pos[i]
-                g = f_gid[k]
-                if g != invalid_id:
-                    p = f_prim[k]
-                    b1, b2 = np.float64(f_uv[k, 0]), np.float64(f_uv[k, 1])
-                    nx, ny, nz = f_normal[k, 0], f_normal[k, 1], f_normal[k, 2]
-                    ux, uy, uz = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]  # the ray in map: R @ d_cam
-                    dn = np.float64((nx * (R32[0, 0] * ux + R32[0, 1] * uy + R32[0, 2] * uz)
-                                     + ny * (R32[1, 0] * ux + R32[1, 1] * uy + R32[1, 2] * uz)
-                                     + nz * (R32[2, 0] * ux + R32[2, 1] * uy + R32[2, 2] * uz)) * inv_len[i])
-                    t = np.float64(f_t[k])
-            else:
-                i0 = by * nc + bx
-                g = c_gid[i0]
-                if g != invalid_id:
-                    p = c_prim[i0]
-                    j = (by * nbx + bx) * 13
-                    inv_det = 1.0 / (coef[j] + u * coef[j + 1] + v * coef[j + 2])
-                    b1 = (coef[j + 3] + u * coef[j + 4] + v * coef[j + 5]) * inv_det
-                    b2 = (coef[j + 6] + u * coef[j + 7] + v * coef[j + 8]) * inv_det
-                    dn = (coef[j + 9] + u * coef[j + 10] + v * coef[j + 11]) * inv_len[i]
-                    t = coef[j + 12] * inv_det
-                    nx, ny, nz = c_normal[i0, 0], c_normal[i0, 1], c_normal[i0, 2]
-            if g == invalid_id:
-                depth_out[i] = 0.0
-                cos_out[i] = 0.0
-                inst_out[i] = miss
-                cls_out[i] = class_lut[miss]
-                for c in range(3):
-                    color_out[i, c] = background[c]
-                continue
-            depth_out[i] = t
-            if dn > 0:  # seen from behind: light the side facing the camera
-                nx, ny, nz, dn = -nx, -ny, -nz, -dn
-            cos_i = -dn
-            cos_out[i] = cos_i
-            tri = offsets[g] + p
-            r = tri_color[tri, 0]
-            gg = tri_color[tri, 1]
-            b = tri_color[tri, 2]
-            k = tri_tex[tri]
-            if k >= 0:
-                u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
-                tu = u0 + (tri_uv[tri, 1, 0] - u0) * b1 + (tri_uv[tri, 2, 0] - u0) * b2
-                tv = v0 + (tri_uv[tri, 1, 1] - v0) * b1 + (tri_uv[tri, 2, 1] - v0) * b2
-                tu -= np.floor(tu)
-                tv -= np.floor(tv)
-                w, h = tex_w[k], tex_h[k]
-                px = min(int(tu * w), w - 1)
-                py = min(int((1.0 - tv) * h), h - 1)
-                base = tex_off[k] + (py * w + px) * 3
-                r *= tex_data[base] / 255.0
-                gg *= tex_data[base + 1] / 255.0
-                b *= tex_data[base + 2] / 255.0
+            nx, ny, nz = c_normal[i0, 0], c_normal[i0, 1], c_normal[i0, 2]
+            # det = D.(e2 x e1), u = D.(e2 x T) / det, v = D.(T x e1) / det, t = e2.(T x e1) / det
+            det0 = mx * d0[0] + my * d0[1] + mz * d0[2]
+            det_u = mx * du[0] + my * du[1] + mz * du[2]
+            det_v = mx * dv[0] + my * dv[1] + mz * dv[2]
+            bu0 = wx * d0[0] + wy * d0[1] + wz * d0[2]
+            bu_u = wx * du[0] + wy * du[1] + wz * du[2]
+            bu_v = wx * dv[0] + wy * dv[1] + wz * dv[2]
+            bv0 = qx * d0[0] + qy * d0[1] + qz * d0[2]
+            bv_u = qx * du[0] + qy * du[1] + qz * du[2]
+            bv_v = qx * dv[0] + qy * dv[1] + qz * dv[2]
+            nd0 = nx * d0[0] + ny * d0[1] + nz * d0[2]
+            nd_u = nx * du[0] + ny * du[1] + nz * du[2]
+            nd_v = nx * dv[0] + ny * dv[1] + nz * dv[2]
+            t_num = qx * e2x + qy * e2y + qz * e2z
             s = nx * sun[0] + ny * sun[1] + nz * sun[2]
-            light = ambient + sun_w * max(s, 0.0) + headlight * cos_i
-            vals = (r * light * tint[0], gg * light * tint[1], b * light * tint[2])
-            for c in range(3):
-                x = vals[c] * 255.0 + 0.5
-                color_out[i, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+            # one plane, the camera on one side of it: the side seen is the same over the block
+            lit = ambient + sun_w * max(s if nd0 + (u_lo + 0.5 * step) * nd_u + (v_lo + 0.5 * step) * nd_v < 0
+                                        else -s, 0.0)
+            r0, g0, b0 = tri_color[tri, 0] * tint[0], tri_color[tri, 1] * tint[1], tri_color[tri, 2] * tint[2]
+            tex = tri_tex[tri]
             ins = geom_instance[g]
-            inst_out[i] = ins
-            cls_out[i] = class_lut[ins]
+            cls = class_lut[ins]
+            for v in range(v_lo, v_hi):
+                for u in range(u_lo, u_hi):
+                    i = v * width + u
+                    inv_det = 1.0 / (det0 + u * det_u + v * det_v)
+                    depth_out[i] = t_num * inv_det
+                    cos_i = abs(nd0 + u * nd_u + v * nd_v) * inv_len[i]
+                    cos_out[i] = cos_i
+                    light = lit + headlight * cos_i
+                    r, gg, b = r0 * light, g0 * light, b0 * light
+                    if tex >= 0:
+                        b1 = (bu0 + u * bu_u + v * bu_v) * inv_det
+                        b2 = (bv0 + u * bv_u + v * bv_v) * inv_det
+                        u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
+                        tu = u0 + (tri_uv[tri, 1, 0] - u0) * b1 + (tri_uv[tri, 2, 0] - u0) * b2
+                        tv = v0 + (tri_uv[tri, 1, 1] - v0) * b1 + (tri_uv[tri, 2, 1] - v0) * b2
+                        tu -= np.floor(tu)
+                        tv -= np.floor(tv)
+                        w, h = tex_w[tex], tex_h[tex]
+                        base = tex_off[tex] + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
+                        r *= tex_data[base] / 255.0
+                        gg *= tex_data[base + 1] / 255.0
+                        b *= tex_data[base + 2] / 255.0
+                    vals = (r, gg, b)
+                    for c in range(3):
+                        x = vals[c] * 255.0 + 0.5
+                        color_out[i, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+                    inst_out[i] = ins
+                    cls_out[i] = cls
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def add_grain(color, gauss, sigma, out):  # pragma: no cover (compiled)
-    """Sensor noise: ``out = clip(color + sigma * gauss + 0.5)`` per pixel, the same draw on all channels."""
-    h, w = gauss.shape
+def add_grain(color, seed, sigma, out):  # pragma: no cover (compiled)
+    """Sensor noise: ``out = clip(color + sigma * N(0, 1) + 0.5)``, one draw per pixel (luminance);
+    the draw of pixel ``i`` comes from the hash of (seed, i)."""
+    h, w = color.shape[0], color.shape[1]
+    s = np.uint64(seed)
     for r in range(h):
         for c in range(w):
-            g = gauss[r, c] * sigma
+            g = np.float32(_normal(_mix64(s + np.uint64(r * w + c) * _GOLDEN))) * sigma
             for k in range(3):
                 x = (np.float32(color[r, c, k]) + g) + np.float32(0.5)
                 out[r, c, k] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))

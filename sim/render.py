@@ -232,9 +232,9 @@ class Renderer:
             block_flags(c_gid, c_prim, cres["t_hit"].numpy(), nbx, nby, invalid, self._verts, self._edges,
                         self._geom_verts, self._geom_edges, self._geom_box, R, origin, fx, fy, cx, cy, float(s),
                         _Z_NEAR_M, flags)
-        pos = np.empty(n, np.int64)
+        idx = np.empty(n, np.int64)
         rays = np.empty((n, 6), np.float32)
-        m = gather(flags, s, w, h, d_cam, R32, o32, pos, rays)
+        m = gather(flags, s, w, h, d_cam, R32, o32, idx, rays)
         if m:
             fres = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays[:m]), nthreads=self._nthreads)
             cast = (fres["t_hit"].numpy(), fres["geometry_ids"].numpy(), fres["primitive_ids"].numpy(),
@@ -244,4 +244,4 @@ class Renderer:
                     np.zeros((0, 2), np.float32), np.zeros((0, 3), np.float32))
         self.last_cast_fraction = (m + nc) / n
         shade_blocks(flags, s, w, h, c_gid, c_prim, c_normal, invalid, d_cam, R32, inv_len, R, origin, fx, fy, cx, cy,
-                     self._tri_v, pos, *cast, *material, *outputs)
+                     self._tri_v, idx[:m], *cast, *material, *outputs)

@@ -167,8 +167,7 @@ class SimRobot:
         depth = apply_depth_noise(rendered.depth_m, rendered.cos_incidence, cam, rng)
         if cam.color_noise > 0:  # sensor noise, one draw per pixel (luminance)
             color = np.empty_like(rendered.color)
-            grain_kernel()(rendered.color, rng.standard_normal(color.shape[:2], dtype=np.float32),
-                           np.float32(cam.color_noise), color)
+            grain_kernel()(rendered.color, np.uint64(rng.integers(2**63)), np.float32(cam.color_noise), color)
         else:
             color = rendered.color.copy()
         self.ground_truth._last_frame = (frame.stamp_ns, rendered)
