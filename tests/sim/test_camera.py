@@ -10,7 +10,7 @@ import pytest
 from semnav.clock import SimClock
 from semnav.geometry import Pose2D, se3_from_pose2d, transform_points
 from sim import SimConfig, SimRobot
-from sim.camera import CameraConfig
+from sim.camera import CameraConfig, apply_depth_noise
 from sim.render import BACKGROUND_CLASS, Renderer
 from sim.spec import ObjectSpec, PartSpec, SpawnSpec, WorldSpec
 from sim.world import World
@@ -82,3 +82,36 @@ def test_masks_name_the_objects():
     assert np.all(out.class_id[~ball] == BACKGROUND_CLASS)
     assert out.color[ball].mean(axis=0)[0] > 150  # orange
     assert out.depth_m[ball].min() == pytest.approx(1.5 - 0.25 - cam.mount_xyz_m[0], abs=0.02)
+
+
+def test_the_per_pixel_normals_are_standard_normal():
+    from scipy import stats
+
+    from sim.shading import _kernels
+
+    kernels = _kernels()
+    x = np.empty(400_000, np.float32)
+    kernels.standard_normal(np.uint64(7), x)
+    assert abs(x.mean()) < 0.01 and x.std() == pytest.approx(1.0, abs=0.01)
+    assert stats.kstest(x[:100_000], "norm").pvalue > 1e-3
+    assert (np.abs(x) > 3).mean() == pytest.approx(2 * stats.norm.sf(3), rel=0.15)  # the ziggurat's tail
+    assert abs(np.corrcoef(x[:-1], x[1:])[0, 1]) < 0.01
+    y = np.empty(1000, np.float32)
+    kernels.standard_normal(np.uint64(7), y)
+    assert np.array_equal(y, x[:1000])
+    kernels.standard_normal(np.uint64(8), y)
+    assert not np.array_equal(y, x[:1000])
+
+
+def test_depth_noise_on_a_flat_wall_is_seeded_and_follows_the_model():
+    cam = CameraConfig()
+    depth = np.full((480, 640), 2.0, np.float32)
+    cos = np.ones_like(depth)
+    a = apply_depth_noise(depth, cos, cam, np.random.default_rng(5))
+    assert np.array_equal(a, apply_depth_noise(depth, cos, cam, np.random.default_rng(5)))
+    assert not np.array_equal(a, apply_depth_noise(depth, cos, cam, np.random.default_rng(6)))
+    missing = a == 0
+    assert missing.mean() == pytest.approx(cam.noise.random_dropout, rel=0.2)
+    err = a[~missing] - 2.0
+    assert abs(err.mean()) < 0.02 * cam.noise.sigma_m(2.0)
+    assert err.std() == pytest.approx(np.hypot(cam.noise.sigma_m(2.0), 0.001 / np.sqrt(12)), rel=0.03)
