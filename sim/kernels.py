@@ -125,16 +125,17 @@ def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dr
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def block_flags(c_gid, c_prim, c_t, nbx, nby, invalid_id, verts, edges, geom_verts, geom_edges, geom_box, R, origin,
-                fx, fy, cx, cy, step, z_near, flags):  # pragma: no cover (compiled)
+def block_flags(c_gid, c_prim, c_t, nbx, nby, invalid_id, verts, edges, geom_verts, geom_edges, geom_box, offsets,
+                tri_patch, R, origin, fx, fy, cx, cy, step, z_near, flags):  # pragma: no cover (compiled)
     """flags[by, bx] = 0 where every pixel of the block must see what its four corner rays hit, else 1.
 
-    A block is kept (0) when its four corner rays hit the same triangle (or all miss) and no
-    triangle edge in front of that hit passes through the block, widened by half a pixel:
-    then no other surface can show inside it (a triangle that covers part of the block has
-    an edge in it; one that covers all of it lies behind the hit at the four corners and so,
-    both being planes, everywhere in the block). Geometries whose bounding box is outside
-    the view, and edges outside it, are skipped.
+    A block is kept (0) when its four corner rays hit the same planar patch (or all miss) and
+    no watched edge in front of that hit passes through the block, widened by half a pixel:
+    then no other surface can show inside it (a patch that covers part of the block has an
+    edge in it; one that covers all of it lies behind the hit at the four corners and so,
+    both being planes, everywhere in the block). Patches and watched edges: see
+    :func:`sim.render.edges_and_patches`. Geometries whose bounding box is outside the view,
+    and edges outside it, are skipped.
     """
     nc = nbx + 1
     bmax = np.empty((nby, nbx), np.float64)
@@ -142,11 +143,11 @@ def block_flags(c_gid, c_prim, c_t, nbx, nby, invalid_id, verts, edges, geom_ver
         for bx in range(nbx):
             i0 = by * nc + bx
             g = c_gid[i0]
-            p = c_prim[i0]
+            p = tri_patch[offsets[g] + c_prim[i0]] if g != invalid_id else -1
             same = True
             zmax = 0.0
             for i in (i0, i0 + 1, i0 + nc, i0 + nc + 1):
-                if c_gid[i] != g or (g != invalid_id and c_prim[i] != p):
+                if c_gid[i] != g or (g != invalid_id and tri_patch[offsets[g] + c_prim[i]] != p):
                     same = False
                 zmax = max(zmax, c_t[i])
             flags[by, bx] = 0 if same else 1

@@ -95,7 +95,7 @@ class Renderer:
         self._textures: list[NDArray[np.uint8]] = []
         tex_index: dict[int, int] = {}
         offsets, colors, uvs, tex_ids, inst = [0], [], [], [], []
-        verts, tris, edges, boxes, geom_verts, geom_edges = [], [], [], [], [0], [0]
+        verts, tris, edges, boxes, geom_verts = [], [], [], [], [0]
         for g in visual:
             m = g.mesh
             v32 = m.vertices.astype(np.float32)  # what Embree intersects
@@ -103,10 +103,8 @@ class Renderer:
             verts.append(v32.astype(np.float64))
             tris.append(v32[t].astype(np.float64))
             boxes.append(np.stack([v32.min(axis=0), v32.max(axis=0)]).astype(np.float64))
-            e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-            edges.append(np.unique(e[e[:, 0] != e[:, 1]], axis=0) + geom_verts[-1])
+            edges.append(t + geom_verts[-1])  # triangles by global vertex index, for the edge list below
             geom_verts.append(geom_verts[-1] + len(v32))
-            geom_edges.append(geom_edges[-1] + len(edges[-1]))
             gid = self._scene.add_triangles(o3d.core.Tensor(m.vertices.astype(np.float32)),
                                             o3d.core.Tensor(m.triangles.astype(np.uint32)))
             assert gid == len(offsets) - 1, "open3d geometry ids are expected to count from 0"
@@ -143,10 +141,11 @@ class Renderer:
         self._tri_color = np.ascontiguousarray(self._tri_color, np.float32)
         self._verts = np.concatenate(verts) if verts else np.zeros((0, 3))
         self._tri_v = np.ascontiguousarray(np.concatenate(tris)) if tris else np.zeros((0, 3, 3))
-        self._edges = np.concatenate(edges).astype(np.int32) if edges else np.zeros((0, 2), np.int32)
         self._geom_box = np.array(boxes, np.float64).reshape(-1, 2, 3)
         self._geom_verts = np.array(geom_verts, np.int64)
-        self._geom_edges = np.array(geom_edges, np.int64)
+        self._edges, self._tri_patch = edges_and_patches(
+            np.concatenate(edges) if edges else np.zeros((0, 3), np.int64), self._tri_v, self._tri_uv, self._tri_tex)
+        self._geom_edges = np.searchsorted(self._edges[:, 0], self._geom_verts).astype(np.int64)
         self._ray_cache: dict[CameraIntrinsics, tuple[NDArray[np.float32], NDArray[np.float32]]] = {}
         self._corner_cache: dict[tuple[CameraIntrinsics, int], NDArray[np.float32]] = {}
         self.last_cast_fraction = 1.0  # rays cast / pixels in the last render
@@ -230,8 +229,8 @@ class Renderer:
             c_normal = cres["primitive_normals"].numpy()
             flags = np.empty((nby, nbx), np.uint8)
             block_flags(c_gid, c_prim, cres["t_hit"].numpy(), nbx, nby, invalid, self._verts, self._edges,
-                        self._geom_verts, self._geom_edges, self._geom_box, R, origin, fx, fy, cx, cy, float(s),
-                        _Z_NEAR_M, flags)
+                        self._geom_verts, self._geom_edges, self._geom_box, self._offsets, self._tri_patch, R,
+                        origin, fx, fy, cx, cy, float(s), _Z_NEAR_M, flags)
         idx = np.empty(n, np.int64)
         rays = np.empty((n, 6), np.float32)
         m = gather(flags, s, w, h, d_cam, R32, o32, idx, rays)
@@ -245,3 +244,68 @@ class Renderer:
         self.last_cast_fraction = (m + nc) / n
         shade_blocks(flags, s, w, h, c_gid, c_prim, c_normal, invalid, d_cam, R32, inv_len, R, origin, fx, fy, cx, cy,
                      self._tri_v, idx[:m], *cast, *material, *outputs)
+
+
+def edges_and_patches(tris: NDArray[np.int64], tri_v: NDArray[np.float64], tri_uv: NDArray[np.float32],
+                      tri_tex: NDArray[np.int32]) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+    """The edges the block test must watch, and the planar patch of every triangle.
+
+    Two triangles that share an edge, lie in one plane and carry one affine texture mapping
+    (the same texture and UVs that continue across the edge) belong to one patch: inside it,
+    any of its triangles gives the same depth, normal and colour, so their shared edge (a box
+    face's diagonal) hides nothing and is left out. Returns the other edges, sorted, as
+    (E, 2) global vertex ids, and (N,) patch ids.
+
+    Args:
+        tris: (N, 3) global vertex ids of every triangle (vertices are not shared between meshes).
+        tri_v: (N, 3, 3) vertex positions; tri_uv: (N, 3, 2) UVs per corner; tri_tex: (N,) texture or -1.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(tris)
+    if n == 0:
+        return np.zeros((0, 2), np.int32), np.zeros(0, np.int32)
+    tri_id = np.tile(np.arange(n), 3)
+    k = np.repeat(np.arange(3), n)  # the edge from corner k to corner k + 1
+    a, b = tris[tri_id, k], tris[tri_id, (k + 1) % 3]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    keep = lo != hi
+    tri_id, k, lo, hi = tri_id[keep], k[keep], lo[keep], hi[keep]
+    key = lo * (int(tris.max()) + 1) + hi
+    order = np.argsort(key, kind="stable")
+    key, tri_id, k, lo, hi = key[order], tri_id[order], k[order], lo[order], hi[order]
+    first = np.r_[True, key[1:] != key[:-1]]
+    run = np.cumsum(first) - 1
+    count = np.bincount(run)
+    # edges with exactly two triangles: entries j (first of the run) and j + 1
+    j = np.flatnonzero(first & (count[run] == 2))
+    t1, t2 = tri_id[j], tri_id[j + 1]
+    e1, e2 = tri_v[:, 1] - tri_v[:, 0], tri_v[:, 2] - tri_v[:, 0]
+    normal = np.cross(e1, e2)
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    flat = np.abs(np.einsum("ij,ij->i", normal[t1], normal[t2])) > 1.0 - 1e-10
+    same_tex = tri_tex[t1] == tri_tex[t2]
+    # the texture mapping of t1, continued: the UVs of t2's corners must follow from it
+    uv_ok = np.ones(len(j), bool)
+    tex = np.flatnonzero(flat & same_tex & (tri_tex[t1] >= 0))
+    if len(tex):
+        p1, q2 = t1[tex], t2[tex]
+        ea, eb = e1[p1], e2[p1]
+        g11, g12, g22 = (ea * ea).sum(1), (ea * eb).sum(1), (eb * eb).sum(1)
+        det = np.maximum(g11 * g22 - g12 * g12, 1e-300)
+        uv1 = tri_uv[p1].astype(np.float64)
+        for corner in range(3):
+            d = tri_v[q2, corner] - tri_v[p1, 0]
+            r1, r2 = (ea * d).sum(1), (eb * d).sum(1)
+            b1, b2 = (g22 * r1 - g12 * r2) / det, (g11 * r2 - g12 * r1) / det
+            pred = uv1[:, 0] + b1[:, None] * (uv1[:, 1] - uv1[:, 0]) + b2[:, None] * (uv1[:, 2] - uv1[:, 0])
+            actual = tri_uv[q2, corner].astype(np.float64)
+            uv_ok[tex] &= np.all(np.abs(pred - actual) <= 1e-6 + 1e-6 * np.abs(actual), axis=1)
+    merge = flat & same_tex & uv_ok
+    graph = coo_matrix((np.ones(int(merge.sum())), (t1[merge], t2[merge])), shape=(n, n))
+    _, patch = connected_components(graph, directed=False)
+    watched = first.copy()
+    watched[j[merge]] = False  # an edge between two triangles of one patch
+    edges = np.stack([lo[watched], hi[watched]], axis=1).astype(np.int32)
+    return np.ascontiguousarray(edges), patch.astype(np.int32)

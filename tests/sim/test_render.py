@@ -100,3 +100,20 @@ def test_any_image_size_and_a_camera_inside_geometry(box_room: World) -> None:
 def test_block_size_is_checked(box_room: World) -> None:
     with pytest.raises(ValueError, match="block_px must be 1..64"):
         Renderer.from_world(box_room, block_px=0)
+
+
+def test_a_box_is_six_planar_patches_and_twelve_watched_edges() -> None:
+    import trimesh
+
+    from sim.render import edges_and_patches
+
+    box = trimesh.creation.box((1.0, 2.0, 0.5))
+    tris = np.asarray(box.faces, np.int64)
+    tri_v = np.asarray(box.vertices, np.float64)[tris]
+    no_tex = np.full(len(tris), -1, np.int32)
+    edges, patch = edges_and_patches(tris, tri_v, np.zeros((len(tris), 3, 2), np.float32), no_tex)
+    assert len(np.unique(patch)) == 6 and len(edges) == 12  # the face diagonals hide nothing
+    # the same box textured, the UVs of each triangle its own (not one affine map per face): no patches
+    uv = np.tile(np.array([[0, 0], [1, 0], [0, 1]], np.float32), (len(tris), 1, 1))
+    edges, patch = edges_and_patches(tris, tri_v, uv, np.zeros(len(tris), np.int32))
+    assert len(np.unique(patch)) == 12 and len(edges) == 18
