@@ -8,6 +8,8 @@ least 1500 visible pixels is compared with the regions :class:`PointNetSegmenter
 * best IoU: the IoU of the object's ground-truth mask with its best region. This is what
   fusion reaches with a perfect detector mask (the ceiling of Alg. 1 with these regions);
 * > tau: the fraction of objects whose best region has IoU > 0.8 (the paper's tau);
+* union > tau: the same when the regions lying >= 80 % inside the object are joined
+  (what a fusion that joins the pieces inside a detector mask would reach);
 * depth ceiling: IoU of the mask with its own pixels that have a depth measurement
   (what a region made only of measured pixels could reach);
 * why the others fail: merged (the best region spills > 25 % of its pixels outside the
@@ -19,7 +21,8 @@ With ``--outlines oracle-grid oracle-depth`` the point labels come from the grou
 surrounding grid points, the former method) and ``depth`` (grid labels seed a geodesic
 label propagation over the full-resolution depth image, :func:`perception.pointnet.regions_from_labels`).
 
-Run: OMP_NUM_THREADS=1 nice .venv/bin/python bench/bench_regions.py [--views 30] [--weights W] [--png out/perception]
+Run: OMP_NUM_THREADS=1 nice .venv/bin/python bench/bench_regions.py [--views 30] [--weights W]
+         [--outlines grid@OLD_WEIGHTS depth] [--png out/perception]
 """
 
 from __future__ import annotations
@@ -84,8 +87,8 @@ def segment(seg, color, depth, K, T_base_camera, inst, outline: str):  # type: i
     """Regions of one frame by the method named ``outline``.
 
     ``grid`` / ``depth`` pick the outline (:func:`perception.pointnet.regions_from_labels`);
-    a ``+jumps`` suffix also cuts grid components at depth jumps, ``+nomerge`` keeps
-    touching parts apart; an ``oracle-`` prefix takes the point labels from the ground
+    a ``+nojumps`` suffix does not cut grid components at depth jumps, ``+nomerge`` keeps
+    touching parts apart (both are on in ``PointNetSegmenter.segment``); an ``oracle-`` prefix takes the point labels from the ground
     truth in place of PointNet's (what the region extraction reaches with a perfect network).
     """
     from perception.pointnet import regions_from_labels, sample_cloud
@@ -103,15 +106,15 @@ def segment(seg, color, depth, K, T_base_camera, inst, outline: str):  # type: i
     else:
         lab, pobj = seg.predict(s)
     return regions_from_labels(lab, pobj, s, depth, outline=method, color=color,
-                               cut_jumps="jumps" in opts or method == "grid", merge_parts="nomerge" not in opts)
+                               cut_jumps="nojumps" not in opts, merge_parts="nomerge" not in opts)
 
 
 def evaluate(seg, views, outline: str) -> dict[str, float]:  # type: ignore[no-untyped-def]
     from bench_perception import gt_instances  # type: ignore[import-not-found]
 
-    from perception.fusion import iou_matrix
+    from perception.fusion import iou_matrix, mask_iou
 
-    best, ceil, why = [], [], {"merged": 0, "split": 0, "none": 0}
+    best, union, ceil, why = [], [], [], {"merged": 0, "split": 0, "none": 0}
     n_regions, pure, t_seg = 0, 0, 0.0
     for v in views:
         color, depth, K, inst = half(v)
@@ -125,11 +128,14 @@ def evaluate(seg, views, outline: str) -> dict[str, float]:  # type: ignore[no-u
         for k, m in enumerate(masks):
             if not rm:
                 best.append(0.0)
+                union.append(0.0)
                 why["none"] += 1
                 ceil.append(np.count_nonzero(m & (depth > 0)) / max(np.count_nonzero(m), 1))
                 continue
             j = int(np.argmax(M[k]))
             best.append(float(M[k, j]))
+            inside = [r for r in rm if np.count_nonzero(r & m) >= 0.8 * np.count_nonzero(r)]
+            union.append(max(float(M[k, j]), mask_iou(m, np.logical_or.reduce(inside)) if inside else 0.0))
             ceil.append(np.count_nonzero(m & (depth > 0)) / max(np.count_nonzero(m), 1))
             if M[k, j] > TAU:
                 continue
@@ -155,6 +161,7 @@ def evaluate(seg, views, outline: str) -> dict[str, float]:  # type: ignore[no-u
         "objects": len(best),
         "mean_best_iou": float(b.mean()) if b.size else float("nan"),
         "frac_over_tau": float((b > TAU).mean()) if b.size else float("nan"),
+        "frac_union_over_tau": float((np.asarray(union) > TAU).mean()) if union else float("nan"),
         "depth_ceiling": float(np.mean(ceil)) if ceil else float("nan"),
         "frac_ceiling_over_tau": float((np.asarray(ceil) > TAU).mean()) if ceil else float("nan"),
         "regions": n_regions,
@@ -183,7 +190,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--views", type=int, default=30, help="views per world")
     ap.add_argument("--worlds", nargs="+", default=["aws-small-house", "aws-bookstore", "apartment"])
-    ap.add_argument("--outlines", nargs="+", default=["grid", "depth"])
+    ap.add_argument(
+        "--outlines", nargs="+", default=["grid", "depth"],
+        help="methods to compare: OUTLINE or OUTLINE@WEIGHTS (other PointNet weights for that row)",
+    )
     ap.add_argument("--weights", type=Path, default=None, help="PointNet weights (default: the shipped ones)")
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--oracle-grid", type=int, nargs=2, default=None, metavar=("W", "H"),
@@ -204,28 +214,31 @@ def main() -> None:
     con = Console(width=200)
     con.print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
     wpath = args.weights or default_weights()[1]
-    seg = PointNetSegmenter.load(wpath)
-    con.print(f"PointNet weights: {wpath}")
+    con.print(f"PointNet weights: {wpath} (unless a method names others)")
+    methods = []
+    for m in args.outlines:
+        outline, _, w = m.partition("@")
+        methods.append((m, outline, PointNetSegmenter.load(Path(w) if w else wpath)))
     args.png.mkdir(parents=True, exist_ok=True)
     t = Table(
-        "world", "outline", "objects", "mean best IoU", "IoU > 0.8", "depth ceiling", "ceiling > 0.8",
+        "world", "outline", "objects", "mean best IoU", "IoU > 0.8", "union > 0.8", "depth ceiling", "ceiling > 0.8",
         "merged", "split/short", "none", "pure regions", "ms/frame",
         title="PointNet regions vs ground truth (COCO objects >= 1500 px, 320x240 working resolution)",
     )
     for name in args.worlds:
         world = world_by_name(name)
         views = views_of(world, args.views, np.random.default_rng(args.seed))
-        for outline in track(args.outlines, description=f"{name}: {len(views)} views"):
+        for label, outline, seg in track(methods, description=f"{name}: {len(views)} views"):
             r = evaluate(seg, views, outline)
             t.add_row(
-                name, outline, str(r["objects"]), f"{r['mean_best_iou']:.3f}", f"{r['frac_over_tau']:.3f}",
-                f"{r['depth_ceiling']:.3f}", f"{r['frac_ceiling_over_tau']:.3f}", str(r["fail_merged"]),
+                name, label, str(r["objects"]), f"{r['mean_best_iou']:.3f}", f"{r['frac_over_tau']:.3f}",
+                f"{r['frac_union_over_tau']:.3f}", f"{r['depth_ceiling']:.3f}", f"{r['frac_ceiling_over_tau']:.3f}", str(r["fail_merged"]),
                 str(r["fail_split"]), str(r["fail_none"]), f"{r['pure_regions']:.2f}", f"{r['ms_per_frame']:.0f}",
             )
         import cv2
 
         for k, v in enumerate(views[:3]):
-            img = np.vstack([draw_view(seg, v, o) for o in args.outlines])
+            img = np.vstack([draw_view(seg, v, o) for _, o, seg in methods])
             cv2.imwrite(str(args.png / f"regions_{name}_view{k}.png"), img[:, :, ::-1])
     con.print(t)
 

@@ -4,6 +4,12 @@ Every detector mask ``m_i`` is compared with every PointNet depth region ``r_j``
 pixel IoU (paper eq. 1); the best region ``r_j*`` is a match when ``IoU > tau``, and the
 object's position in the camera frame is a robust centroid of the 3D points that lie in
 both the mask and the region.
+
+One extension (``join_inside``, on by default): the sampled cloud can cut one object into
+pieces (a chair's back and seat), so the best region of a mask is joined with the other
+regions that lie almost wholly (``join_inside`` of their pixels) inside the mask, and the
+joined region is kept where its IoU with the mask is higher. ``join_inside=None`` is the
+paper's single best region.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ from perception.types import Detection, Region
 from robot.interface import CameraIntrinsics
 from semnav.errors import InputError
 
-__all__ = ["Match", "mask_iou", "iou_matrix", "match_masks", "robust_centroid", "fuse"]
+__all__ = ["Match", "mask_iou", "iou_matrix", "match_masks", "join_regions", "robust_centroid", "fuse"]
 
 DEFAULT_TAU = 0.8
 
@@ -33,6 +39,7 @@ class Match:
     p_camera: NDArray[np.float64]
     n_points: int
     extent_m: float
+    joined: tuple[int, ...] = ()
 
 
 def _bbox(mask: NDArray[np.bool_]) -> tuple[int, int, int, int] | None:
@@ -102,6 +109,38 @@ def match_masks(ious: NDArray[np.float64], tau: float = DEFAULT_TAU) -> list[tup
     return sorted(((i, j, iou) for j, (i, iou) in best.items()), key=lambda t: t[0])
 
 
+def join_regions(
+    masks: list[NDArray[np.bool_]], regions: list[NDArray[np.bool_]], ious: NDArray[np.float64], inside: float
+) -> tuple[NDArray[np.float64], list[tuple[int, ...]]]:
+    """Per mask, its best region joined with the regions lying ``inside`` (fraction of pixels) in it.
+
+    Returns ``ious`` with each mask's best entry replaced by the joined region's IoU where
+    that is higher, and per mask the region indices joined (empty where joining did not help).
+    """
+    out = ious.copy()
+    members: list[tuple[int, ...]] = [() for _ in masks]
+    if ious.size == 0:
+        return out, members
+    m_area = np.array([np.count_nonzero(m) for m in masks], dtype=np.float64)
+    r_area = np.array([np.count_nonzero(r) for r in regions], dtype=np.float64)
+    inter = ious * (m_area[:, None] + r_area[None, :]) / (1.0 + ious)
+    for i in range(len(masks)):
+        j = int(np.argmax(ious[i]))
+        if ious[i, j] <= 0.0:
+            continue
+        part = (inter[i] >= inside * r_area) & (r_area > 0)
+        part[j] = False
+        if not part.any():
+            continue
+        idx = (j, *(int(k) for k in np.flatnonzero(part)))
+        union = np.logical_or.reduce([regions[k] for k in idx])
+        iou = mask_iou(masks[i], union)
+        if iou > ious[i, j]:
+            out[i, j] = iou
+            members[i] = idx
+    return out, members
+
+
 def robust_centroid(points: NDArray[np.floating], k_mad: float = 2.5) -> NDArray[np.float64]:
     """Mean of the points within ``k_mad`` median absolute deviations of the median, per axis.
 
@@ -123,6 +162,7 @@ def fuse(
     K: CameraIntrinsics,
     tau: float = DEFAULT_TAU,
     min_points: int = 20,
+    join_inside: float | None = 0.8,
 ) -> list[Match]:
     """Paper Alg. 1 lines 6-17: match masks with depth regions and locate each matched object.
 
@@ -133,16 +173,27 @@ def fuse(
         K: intrinsics of ``depth_m``.
         tau: IoU threshold (strict ``>``), paper default 0.8.
         min_points: matches with fewer valid depth points in ``mask & region`` are dropped.
+        join_inside: join the best region with the regions this much inside the mask (see
+            the module doc); ``None`` = the best region alone, as in the paper.
     """
+    if join_inside is not None and not 0.0 < join_inside <= 1.0:
+        raise InputError(f"join_inside must lie in (0, 1] or be None, got {join_inside}")
     depth = np.asarray(depth_m)
-    ious = iou_matrix([d.mask for d in detections], [r.mask for r in regions])
+    masks, rmasks = [d.mask for d in detections], [r.mask for r in regions]
+    ious = iou_matrix(masks, rmasks)
+    joined: list[tuple[int, ...]] = [() for _ in masks]
+    if join_inside is not None:
+        ious, joined = join_regions(masks, rmasks, ious, join_inside)
     out: list[Match] = []
     for i, j, iou in match_masks(ious, tau):
-        both = detections[i].mask & regions[j].mask & (depth > 0) & np.isfinite(depth)
+        region = np.logical_or.reduce([rmasks[k] for k in joined[i]]) if joined[i] else rmasks[j]
+        both = detections[i].mask & region & (depth > 0) & np.isfinite(depth)
         vu = np.argwhere(both)
         if vu.shape[0] < min_points:
             continue
         pts = backproject(depth, K, vu)
         spread = np.percentile(pts, 95, axis=0) - np.percentile(pts, 5, axis=0)
-        out.append(Match(detections[i], j, iou, robust_centroid(pts), int(vu.shape[0]), float(spread.max())))
+        out.append(
+            Match(detections[i], j, iou, robust_centroid(pts), int(vu.shape[0]), float(spread.max()), joined[i])
+        )
     return out

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from perception.fusion import fuse, iou_matrix, mask_iou, match_masks, robust_centroid
+from perception.fusion import fuse, iou_matrix, join_regions, mask_iou, match_masks, robust_centroid
 from perception.geometry import backproject
 from perception.types import Detection, Region
 from robot.interface import CameraIntrinsics
@@ -97,3 +97,28 @@ def test_fuse_drops_matches_without_depth() -> None:
     depth = np.zeros((48, 64), np.float32)
     m = rect(10, 30, 20, 40)
     assert fuse([det(m)], [Region(m, 10, 1.0)], depth, K) == []
+
+
+def test_pieces_inside_a_mask_are_joined_and_pass_tau() -> None:
+    depth = np.full((48, 64), 3.0, np.float32)
+    chair = rect(10, 40, 20, 40)
+    depth[chair] = 2.0
+    back, seat = rect(10, 24, 20, 40), rect(24, 40, 20, 40)  # the cloud cut the object in two
+    wall = rect(0, 48, 44, 64)
+    regions = [Region(back, 10, 0.9), Region(wall, 50, 0.9), Region(seat, 12, 0.9)]
+    # the paper's single best region: IoU 16/30 < tau, no match
+    assert fuse([det(chair)], regions, depth, K, tau=0.8, join_inside=None) == []
+    (m,) = fuse([det(chair)], regions, depth, K, tau=0.8)
+    assert m.iou == pytest.approx(1.0) and set(m.joined) == {0, 2} and m.region_index == 2
+    assert m.p_camera[2] == pytest.approx(2.0)
+
+
+def test_a_region_reaching_outside_the_mask_is_not_joined() -> None:
+    mask = rect(10, 40, 20, 40)
+    best = rect(10, 36, 20, 40)  # IoU 26/30
+    spill = rect(36, 48, 20, 40)  # 4 of its 12 rows inside the mask: 33 %
+    ious = iou_matrix([mask], [best, spill])
+    joined, members = join_regions([mask], [best, spill], ious, inside=0.8)
+    assert members == [()] and np.array_equal(joined, ious)
+    with pytest.raises(InputError, match="join_inside"):
+        fuse([det(mask)], [Region(best, 1, 1.0)], np.ones((48, 64), np.float32), K, join_inside=0.0)
