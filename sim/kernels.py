@@ -9,7 +9,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["rays", "depth_noise", "standard_normal", "block_flags", "gather", "shade_blocks", "add_grain"]
+__all__ = ["rays", "depth_noise", "standard_normal", "block_flags", "level_corners", "scatter_corners", "spread_kept",
+           "gather", "shade_blocks", "add_grain"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -125,9 +126,10 @@ def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dr
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def block_flags(c_gid, c_prim, c_t, nbx, nby, invalid_id, verts, edges, geom_verts, geom_edges, geom_box, offsets,
-                tri_patch, R, origin, fx, fy, cx, cy, step, z_near, flags):  # pragma: no cover (compiled)
-    """flags[by, bx] = 0 where every pixel of the block must see what its four corner rays hit, else 1.
+def block_flags(c_gid, c_prim, c_t, q, nbx, nby, invalid_id, verts, edges, geom_verts, geom_edges, geom_box,
+                offsets, tri_patch, R, origin, fx, fy, cx, cy, step, z_near, flags):  # pragma: no cover (compiled)
+    """flags[by, bx] = 0 where every pixel of the block must see what its four corner rays hit, else 1
+    (blocks that come in as 2 were kept at a coarser level and stay 0).
 
     A block is kept (0) when its four corner rays hit the same planar patch (or all miss) and
     no watched edge in front of that hit passes through the block, widened by half a pixel:
@@ -135,21 +137,25 @@ def block_flags(c_gid, c_prim, c_t, nbx, nby, invalid_id, verts, edges, geom_ver
     edge in it; one that covers all of it lies behind the hit at the four corners and so,
     both being planes, everywhere in the block). Patches and watched edges: see
     :func:`sim.render.edges_and_patches`. Geometries whose bounding box is outside the view,
-    and edges outside it, are skipped.
+    and edges outside it, are skipped. The corners are ``c_*[by * q, bx * q]`` of grids of
+    the finest level.
     """
-    nc = nbx + 1
     bmax = np.empty((nby, nbx), np.float64)
     for by in range(nby):
         for bx in range(nbx):
-            i0 = by * nc + bx
-            g = c_gid[i0]
-            p = tri_patch[offsets[g] + c_prim[i0]] if g != invalid_id else -1
+            if flags[by, bx] == 2:  # kept at a coarser level: nothing to test
+                flags[by, bx] = 0
+                bmax[by, bx] = -np.inf
+                continue
+            y0, x0 = by * q, bx * q
+            g = c_gid[y0, x0]
+            p = tri_patch[offsets[g] + c_prim[y0, x0]] if g != invalid_id else -1
             same = True
             zmax = 0.0
-            for i in (i0, i0 + 1, i0 + nc, i0 + nc + 1):
-                if c_gid[i] != g or (g != invalid_id and tri_patch[offsets[g] + c_prim[i]] != p):
+            for y, x in ((y0, x0), (y0, x0 + q), (y0 + q, x0), (y0 + q, x0 + q)):
+                if c_gid[y, x] != g or (g != invalid_id and tri_patch[offsets[g] + c_prim[y, x]] != p):
                     same = False
-                zmax = max(zmax, c_t[i])
+                zmax = max(zmax, c_t[y, x])
             flags[by, bx] = 0 if same else 1
             bmax[by, bx] = np.inf if g == invalid_id else zmax
     r = step / 4.0 + 0.5  # a segment point lies within step/4 of a sample; +0.5 px margin
@@ -176,6 +182,62 @@ def block_flags(c_gid, c_prim, c_t, nbx, nby, invalid_id, verts, edges, geom_ver
             code[k] = _outcode(cam[k, 0], cam[k, 1], cam[k, 2], fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near)
         _flag_edges(edges, geom_edges[gi], geom_edges[gi + 1], cam, code, bmax, nbx, nby, fx, fy, cx, cy, step,
                     z_near, r, lo_u, hi_u, lo_v, hi_v, flags)
+
+
+@numba.njit(cache=True, nogil=True)
+def level_corners(parent, q, s, known, fx, fy, cx, cy, R, origin, flags, rays, ys, xs):  # pragma: no cover
+    """One level of the coarse-to-fine block test: ``flags`` (ny, nx) starts at 0 (to test) for the
+    top level (``parent`` empty) and the children of flagged ``parent`` blocks, 2 (kept) for the
+    rest; the rays of the corners still to cast go to ``rays``, their grid cells to ``ys, xs``.
+    Returns how many."""
+    ny, nx = flags.shape
+    n = 0
+    for by in range(ny):
+        for bx in range(nx):
+            test = parent.shape[0] == 0 or parent[by // 2, bx // 2] == 1
+            flags[by, bx] = 0 if test else 2
+            if not test:
+                continue
+            for y, x in ((by * q, bx * q), (by * q, bx * q + q), (by * q + q, bx * q), (by * q + q, bx * q + q)):
+                if known[y, x]:
+                    continue
+                known[y, x] = True
+                dx, dy = (x * s - cx) / fx, (y * s - cy) / fy
+                for c in range(3):
+                    rays[n, c] = origin[c]
+                    rays[n, 3 + c] = R[c, 0] * dx + R[c, 1] * dy + R[c, 2]
+                ys[n], xs[n] = y, x
+                n += 1
+    return n
+
+
+@numba.njit(cache=True, nogil=True)
+def scatter_corners(ys, xs, r_gid, r_prim, r_t, r_normal, gid, prim, t_hit, normal):  # pragma: no cover
+    """Put the cast corner hits into the finest-level grids."""
+    for k in range(ys.shape[0]):
+        y, x = ys[k], xs[k]
+        gid[y, x] = r_gid[k]
+        prim[y, x] = r_prim[k]
+        t_hit[y, x] = r_t[k]
+        for c in range(3):
+            normal[y, x, c] = r_normal[k, c]
+
+
+@numba.njit(cache=True, nogil=True)
+def spread_kept(flags, q, gid, prim, normal):  # pragma: no cover (compiled)
+    """Every finest-level corner inside a block kept at level ``q`` takes the block's corner hit."""
+    ny, nx = flags.shape
+    for by in range(ny):
+        for bx in range(nx):
+            if flags[by, bx] != 0:
+                continue
+            y0, x0 = by * q, bx * q
+            for y in range(y0, y0 + q):
+                for x in range(x0, x0 + q):
+                    gid[y, x] = gid[y0, x0]
+                    prim[y, x] = prim[y0, x0]
+                    for c in range(3):
+                        normal[y, x, c] = normal[y0, x0, c]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from robot.interface import CameraIntrinsics
 from semnav.errors import MissingDependencyError
-from sim.shading import block_kernels, rays_kernel
+from sim.shading import kernels
 from sim.world import Geometry, World
 
 __all__ = ["Renderer", "Lighting", "RenderResult", "BACKGROUND_CLASS", "DEFAULT_BLOCK_PX"]
@@ -32,6 +32,9 @@ DEFAULT_BLOCK_PX = 4
 
 #: triangle edges closer to the camera than this (m) are clipped for the block test
 _Z_NEAR_M = 1e-4
+
+#: the block test starts on blocks 2**_COARSE_LEVELS times ``block_px`` and splits the flagged ones
+_COARSE_LEVELS = 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -147,7 +150,6 @@ class Renderer:
             np.concatenate(edges) if edges else np.zeros((0, 3), np.int64), self._tri_v, self._tri_uv, self._tri_tex)
         self._geom_edges = np.searchsorted(self._edges[:, 0], self._geom_verts).astype(np.int64)
         self._ray_cache: dict[CameraIntrinsics, tuple[NDArray[np.float32], NDArray[np.float32]]] = {}
-        self._corner_cache: dict[tuple[CameraIntrinsics, int], NDArray[np.float32]] = {}
         self.last_cast_fraction = 1.0  # rays cast / pixels in the last render
         self.triangle_count = int(self._offsets[-1])
 
@@ -163,16 +165,51 @@ class Renderer:
             self._ray_cache[k] = (d.astype(np.float32), (1.0 / np.linalg.norm(d, axis=1)).astype(np.float32))
         return self._ray_cache[k]
 
-    def _corner_directions(self, k: CameraIntrinsics) -> NDArray[np.float32]:
-        """Directions (z = 1) through the block corners, pixel (step * bx, step * by), row-major."""
-        key = (k, self._block)
-        if key not in self._corner_cache:
-            s = self._block
-            nbx, nby = -(-k.width // s), -(-k.height // s)
-            u, v = np.meshgrid(np.arange(nbx + 1, dtype=np.float32) * s, np.arange(nby + 1, dtype=np.float32) * s)
-            d = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
-            self._corner_cache[key] = np.ascontiguousarray(d, np.float32)
-        return self._corner_cache[key]
+    def _corners_coarse_to_fine(self, k: CameraIntrinsics, R32: NDArray[np.float32], o32: NDArray[np.float32],
+                                R: NDArray[np.float64], origin: NDArray[np.float64],
+                                invalid: np.uint32) -> tuple[NDArray[Any], ...]:
+        """Block flags and corner hits on the grid of ``block_px`` blocks, found coarse to fine.
+
+        Corner rays are cast on blocks ``2**_COARSE_LEVELS`` times larger first; only the
+        blocks flagged there are split (their new corners cast) and tested again, down to
+        ``block_px``. Blocks inside a kept coarse block are kept, with its corner's hit.
+        Returns flags (nby, nbx), the corners' geometry ids, primitive ids and normals
+        (row-major over the (nby + 1) x (nbx + 1) corners) and the number of rays cast.
+        """
+        o3d = self._o3d
+        kern = kernels()
+        q_top = 1 << _COARSE_LEVELS
+        s = self._block
+        nbx = -(-k.width // (s * q_top)) * q_top  # whole coarse blocks; the excess lies outside the image
+        nby = -(-k.height // (s * q_top)) * q_top
+        shape = (nby + 1, nbx + 1)
+        gid = np.full(shape, invalid, np.uint32)
+        prim = np.zeros(shape, np.uint32)
+        t_hit = np.zeros(shape, np.float32)
+        normal = np.zeros((*shape, 3), np.float32)
+        known = np.zeros(shape, np.bool_)
+        rays = np.empty((shape[0] * shape[1], 6), np.float32)
+        ys = np.empty(len(rays), np.int64)
+        xs = np.empty(len(rays), np.int64)
+        fx, fy, cx, cy = float(k.fx), float(k.fy), float(k.cx), float(k.cy)
+        parent = np.zeros((0, 0), np.uint8)
+        n_cast = 0
+        for level in range(_COARSE_LEVELS, -1, -1):
+            q = 1 << level
+            flags = np.empty((nby // q, nbx // q), np.uint8)
+            m = kern.level_corners(parent, q, s, known, fx, fy, cx, cy, R, origin, flags, rays, ys, xs)
+            if m:
+                res = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays[:m]), nthreads=self._nthreads)
+                kern.scatter_corners(ys[:m], xs[:m], res["geometry_ids"].numpy(), res["primitive_ids"].numpy(),
+                                     res["t_hit"].numpy(), res["primitive_normals"].numpy(), gid, prim, t_hit, normal)
+                n_cast += m
+            kern.block_flags(gid, prim, t_hit, q, flags.shape[1], flags.shape[0], invalid, self._verts, self._edges,
+                             self._geom_verts, self._geom_edges, self._geom_box, self._offsets, self._tri_patch, R,
+                             origin, fx, fy, cx, cy, float(q * s), _Z_NEAR_M, flags)
+            if q > 1:
+                kern.spread_kept(flags, q, gid, prim, normal)
+            parent = flags
+        return flags, gid.ravel(), prim.ravel(), normal.reshape(-1, 3), n_cast
 
     def render(self, T_map_camera: NDArray[np.float64], intrinsics: CameraIntrinsics,
                lighting: Lighting = Lighting()) -> RenderResult:
@@ -206,7 +243,7 @@ class Renderer:
         """Block-adaptive ray casting (see the class docstring): corner rays, the flagged blocks'
         rays, closed-form hits in the kept blocks, all shaded into ``outputs``."""
         o3d = self._o3d
-        block_flags, gather, shade_blocks = block_kernels()
+        kern = kernels()
         s = max(self._block, 1)
         w, h = k.width, k.height
         n = w * h
@@ -220,20 +257,11 @@ class Renderer:
             c_gid = c_prim = np.zeros(0, np.uint32)
             c_normal = np.zeros((0, 3), np.float32)
         else:
-            dc = self._corner_directions(k)
-            nc = len(dc)
-            crays = np.empty((nc, 6), np.float32)
-            rays_kernel()(dc, R32, o32, crays)
-            cres = self._scene.cast_rays(o3d.core.Tensor.from_numpy(crays), nthreads=self._nthreads)
-            c_gid, c_prim = cres["geometry_ids"].numpy(), cres["primitive_ids"].numpy()
-            c_normal = cres["primitive_normals"].numpy()
-            flags = np.empty((nby, nbx), np.uint8)
-            block_flags(c_gid, c_prim, cres["t_hit"].numpy(), nbx, nby, invalid, self._verts, self._edges,
-                        self._geom_verts, self._geom_edges, self._geom_box, self._offsets, self._tri_patch, R,
-                        origin, fx, fy, cx, cy, float(s), _Z_NEAR_M, flags)
+            flags, c_gid, c_prim, c_normal, nc = self._corners_coarse_to_fine(k, R32, o32, R, origin, invalid)
+            nby, nbx = flags.shape
         idx = np.empty(n, np.int64)
         rays = np.empty((n, 6), np.float32)
-        m = gather(flags, s, w, h, d_cam, R32, o32, idx, rays)
+        m = kern.gather(flags, s, w, h, d_cam, R32, o32, idx, rays)
         if m:
             fres = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays[:m]), nthreads=self._nthreads)
             cast = (fres["t_hit"].numpy(), fres["geometry_ids"].numpy(), fres["primitive_ids"].numpy(),
@@ -242,8 +270,8 @@ class Renderer:
             cast = (np.zeros(0, np.float32), np.zeros(0, np.uint32), np.zeros(0, np.uint32),
                     np.zeros((0, 2), np.float32), np.zeros((0, 3), np.float32))
         self.last_cast_fraction = (m + nc) / n
-        shade_blocks(flags, s, w, h, c_gid, c_prim, c_normal, invalid, d_cam, R32, inv_len, R, origin, fx, fy, cx, cy,
-                     self._tri_v, idx[:m], *cast, *material, *outputs)
+        kern.shade_blocks(flags, s, w, h, c_gid, c_prim, c_normal, invalid, d_cam, R32, inv_len, R, origin, fx, fy,
+                          cx, cy, self._tri_v, idx[:m], *cast, *material, *outputs)
 
 
 def edges_and_patches(tris: NDArray[np.int64], tri_v: NDArray[np.float64], tri_uv: NDArray[np.float32],

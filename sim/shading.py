@@ -13,7 +13,12 @@ from typing import Any
 
 from semnav.errors import MissingDependencyError
 
-__all__ = ["rays_kernel", "depth_noise_kernel", "block_kernels", "grain_kernel"]
+__all__ = ["kernels", "rays_kernel", "depth_noise_kernel", "block_kernels", "grain_kernel"]
+
+
+def kernels() -> ModuleType:
+    """The module of compiled kernels, :mod:`sim.kernels` (numba is imported here)."""
+    return _kernels()
 
 
 @functools.cache
