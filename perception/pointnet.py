@@ -159,19 +159,22 @@ def _local_geometry(
     depth or lies across a depth jump. The range is ``(max - min) / z`` of the depth in a
     (2k+1)^2 window, clipped to [0, 1].
     """
-    from scipy import ndimage
+    import cv2
 
     H, W = depth.shape
     valid = (depth > 0.05) & np.isfinite(depth)
     z = np.where(valid, depth, 0.0).astype(np.float32)
-    v_idx, u_idx = np.mgrid[0:H, 0:W].astype(np.float32)
-    P = np.stack([(u_idx - K.cx) * z / K.fx, (v_idx - K.cy) * z / K.fy, z], axis=-1)
-    wsum = ndimage.uniform_filter(valid.astype(np.float32), 5)
-    Ps = ndimage.uniform_filter(P, (5, 5, 1)) / np.maximum(wsum, 1e-6)[..., None]
-    zr_max = ndimage.maximum_filter(z, 2 * k + 1)
-    zr_min = ndimage.minimum_filter(np.where(valid, z, np.inf), 2 * k + 1)
+    u_idx = np.arange(W, dtype=np.float32)[None, :]
+    v_idx = np.arange(H, dtype=np.float32)[:, None]
+    P = np.stack([(u_idx - K.cx) * z / K.fx, (v_idx - K.cy) * z / K.fy, z], axis=-1).astype(np.float32)
+    box = (5, 5)
+    wsum = cv2.boxFilter(valid.astype(np.float32), -1, box, borderType=cv2.BORDER_REPLICATE)
+    Ps = cv2.boxFilter(P, -1, box, borderType=cv2.BORDER_REPLICATE) / np.maximum(wsum, 1e-6)[..., None]
+    win = np.ones((2 * k + 1, 2 * k + 1), np.uint8)
+    zr_max = cv2.dilate(z, win, borderType=cv2.BORDER_REPLICATE)
+    zr_min = cv2.erode(np.where(valid, z, np.float32(1e6)).astype(np.float32), win, borderType=cv2.BORDER_REPLICATE)
     edge = np.clip((zr_max - zr_min) / np.maximum(z, 1e-3), 0.0, 1.0)
-    edge = np.where(valid & np.isfinite(edge), edge, 1.0).astype(np.float32)
+    edge = np.where(valid & (zr_min < 1e5), edge, 1.0).astype(np.float32)
     vp, vm = np.clip(vv + k, 0, H - 1), np.clip(vv - k, 0, H - 1)
     up, um = np.clip(uu + k, 0, W - 1), np.clip(uu - k, 0, W - 1)
     du = Ps[vv, up] - Ps[vv, um]
