@@ -1,12 +1,13 @@
 """Language benchmarks: intent latency, STT real-time factor, response time after speech.
 
-Run: ``nice .venv/bin/python bench/bench_language.py [--commands 200] [--spoken 30]``
+Run: ``nice .venv/bin/python bench/bench_language.py [--commands 200] [--spoken 24] [--realtime 12]``
 
 Figures printed:
 * intent classifier latency per command (median, p95), one command at a time, against the
   keyword baseline (its peer) in the same run; goal <= 15 ms median;
-* Whisper tiny.en (int8) real-time factor on espeak-ng speech, with and without the
-  vocabulary prompt (word error rate and label accuracy of both); goal <= 0.3;
+* Whisper tiny.en (int8) real-time factor on espeak-ng speech: the default speech window
+  against faster-whisper's own 30 s window (the peer), without the vocabulary prompt and
+  greedy (word error rate and label accuracy of each); goal <= 0.3;
 * response time from the end of speech to a label: the endpointer's silence wait
   (audio time) + recognition + classification (wall time); goal <= 0.5 s
   (the paper's robot took 5.54 s).
@@ -33,7 +34,7 @@ def _pct(values: list[float], q: float) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--commands", type=int, default=200, help="commands for the latency figure")
-    parser.add_argument("--spoken", type=int, default=30, help="synthesized commands for STT figures")
+    parser.add_argument("--spoken", type=int, default=24, help="synthesized commands for STT figures")
     parser.add_argument("--realtime", type=int, default=12, help="utterances streamed in real time")
     parser.add_argument("--threads", type=int, default=2, help="whisper CPU threads")
     parser.add_argument("--intent-threads", type=int, default=1, help="torch threads for the classifier")
@@ -89,8 +90,12 @@ def main() -> None:
         audio.append(tts.synthesize(e.text, voice=voice, rate_wpm=int(vrng.integers(130, 191)),
                                     pitch=int(vrng.integers(35, 66))))
 
-    for label, prompt in (("vocabulary prompt", None), ("no prompt", "")):
-        stt = WhisperSpeechToText(initial_prompt=prompt, cpu_threads=args.threads)
+    # The peer of the default speech window is faster-whisper's own 30 s window, same audio.
+    engines = (("speech window, vocabulary prompt", {}), ("30 s window (faster-whisper), vocabulary prompt",
+               {"window": "full"}), ("speech window, no prompt", {"initial_prompt": ""}),
+               ("speech window, greedy", {"beam_size": 1}))
+    for label, options in engines:
+        stt = WhisperSpeechToText(cpu_threads=args.threads, **options)
         stt.transcribe(*audio[0])
         c0 = time.process_time()
         heard = [stt.transcribe(a, sr) for a, sr in audio]
@@ -100,11 +105,11 @@ def main() -> None:
         wer = word_error_rate([e.text for e in spoken], [h.text for h in heard])
         acc = np.mean([clf.classify(h.text).label == e.label for h, e in zip(heard, spoken, strict=True)])
         print(f"whisper tiny.en int8, {label}: real-time factor {rtf:.3f} (goal <= 0.3), decode median "
-              f"{statistics.median(decode):.2f} s p95 {_pct(decode, 95):.2f} s for "
-              f"{np.mean([h.audio_s for h in heard]):.1f} s "
+              f"{statistics.median(decode):.2f} s p95 {_pct(decode, 95):.2f} s, CPU {cpu_s / len(heard):.2f} s per "
+              f"command, for {np.mean([h.audio_s for h in heard]):.1f} s "
               f"utterances ({cpu_s / sum(h.audio_s for h in heard):.3f} CPU-seconds per audio second), "
               f"WER {100 * wer:.1f} %, label accuracy {100 * acc:.1f} % ({len(heard)} commands)")
-        if prompt is None:
+        if not options:
             main_stt = stt
 
     # Response time, with audio arriving in real time (20 ms chunks, paced by the wall clock):
@@ -140,6 +145,7 @@ def main() -> None:
             if rec is not None:
                 rec.close()
         extra = f", end-of-speech detection median {statistics.median(ep_delays):.2f} s" if ep_delays else ""
+        extra += f", endpointer silence {Endpointer(16000).min_silence_ms:.0f} ms"
         print(f"response time end of speech -> label, {label}, {len(responses)} utterances in real time: "
               f"median {statistics.median(responses):.2f} s, p95 {_pct(responses, 95):.2f} s "
               f"(goal <= 0.5 s; paper 5.54 s){extra}")

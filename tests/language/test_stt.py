@@ -33,6 +33,42 @@ def test_transcribes_a_synthesized_wav(whisper, classifier, fridge_wav: Path) ->
     assert again.text == heard.text  # temperature 0: the same audio gives the same words
 
 
+def test_both_windows_and_alternatives(whisper, fridge_wav: Path) -> None:
+    from language.stt import WhisperSpeechToText
+
+    audio, rate = read_wav(fridge_wav)
+    assert whisper.window == "speech"
+    full = WhisperSpeechToText(window="full", model_path=whisper.model_path)
+    heard_full = full.transcribe(audio, rate)
+    assert "refrigerator" in heard_full.text.lower()
+    assert heard_full.alternatives == ((heard_full.text, heard_full.confidence),)
+    several = WhisperSpeechToText(alternatives=3, model_path=whisper.model_path)
+    heard = several.transcribe(audio, rate)
+    assert heard.alternatives[0] == (heard.text, heard.confidence)
+    assert 1 <= len(heard.alternatives) <= 3
+    assert all(0.0 < c <= 1.0 for _, c in heard.alternatives)
+    assert heard.alternatives[0][1] >= max(c for _, c in heard.alternatives[1:]) - 1e-6 if len(heard.alternatives) > 1 \
+        else True
+    assert heard.as_dict()["alternatives"][0][0] == heard.text
+
+
+def test_speech_window_does_not_repeat_a_short_command(whisper, voice: TextToSpeech) -> None:
+    audio, rate = voice.synthesize("drop the vase", voice="en-us", rate_wpm=170)
+    heard = whisper.transcribe(audio, rate)
+    assert 2 <= len(heard.text.split()) <= 5  # the speech only, not "drop the vase, drop the vase, ..."
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [({"window": "half"}, "unknown whisper window 'half'"), ({"tail_s": -1.0}, "tail_s must be between"),
+     ({"alternatives": 6}, "alternatives must be between 1 and beam_size \\(5\\)"),
+     ({"beam_size": 0}, "beam_size must be at least 1")],
+)
+def test_bad_whisper_options(options: dict, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        create_stt("whisper", **options)
+
+
 def test_silence_gives_no_words(whisper) -> None:
     heard = whisper.transcribe(np.zeros(16000, dtype=np.float32), 16000)
     assert heard.text == ""
@@ -73,16 +109,14 @@ def test_engine_registry() -> None:
         create_stt("whisper", colour="blue")
 
 
-def test_google_needs_its_package_or_credentials(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    monkeypatch.setenv("GOOGLE_APPLICATION_CREDENTIALS", str(tmp_path / "no-such-key.json"))
-    try:
-        import google.cloud.speech  # noqa: F401
-    except ImportError:
-        with pytest.raises(DriverError, match=r"google-cloud-speech.*semnav\[cloud\]"):
-            create_stt("google")
-    else:
-        with pytest.raises(DriverError, match="credentials"):
-            create_stt("google", credentials_file=tmp_path / "missing.json")
+def test_google_without_its_package_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "google.cloud.speech", None)  # as if google-cloud-speech were absent
+    if "google.cloud" in sys.modules:  # an earlier import left the module as an attribute of its package
+        monkeypatch.delattr(sys.modules["google.cloud"], "speech", raising=False)
+    with pytest.raises(DriverError, match=r"google-cloud-speech.*semnav\[cloud\]"):
+        create_stt("google")
 
 
 @pytest.mark.parametrize("vad", ["silero", "energy"])
