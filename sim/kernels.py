@@ -94,20 +94,32 @@ def standard_normal(seed, out):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _draws(seed, gauss, uni):  # pragma: no cover (compiled)
+    """Per pixel ``i``: one 64-bit hash of (seed, i) gives a normal (ziggurat: bits 0-6 and 32-63)
+    and a uniform (bits 7-30, which the ziggurat's first try leaves unused)."""
+    s = np.uint64(seed)
+    for i in range(gauss.shape[0]):
+        x = _mix64(s + np.uint64(i) * _GOLDEN)
+        uni[i] = np.float32(np.float64((x >> np.uint64(7)) & np.uint64(0xFFFFFF)) * (1.0 / 16777216.0))
+        gauss[i] = _normal(x)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dropout, grazing_cos,
                 keep_below, quantum, out):  # pragma: no cover (compiled)
-    """D435-like depth per pixel: one uniform (dropouts) and, for kept pixels, one normal (error),
-    both from one 64-bit hash of (seed, pixel), so a frame's noise depends on its seed alone."""
+    """D435-like depth per pixel: one uniform (dropouts) and one normal (error) per pixel, both
+    from one 64-bit hash of (seed, pixel), so a frame's noise depends on its seed alone."""
     h, w = depth.shape
-    s = np.uint64(seed)
+    gauss = np.empty(h * w, np.float32)
+    uni = np.empty(h * w, np.float32)
+    _draws(seed, gauss, uni)  # drawn in a tight loop of their own: faster than inside the branches below
     inv_quantum = 1.0 / quantum if quantum > 0 else 0.0
     for r in range(h):
         for c in range(w):
-            x = _mix64(s + np.uint64(r * w + c) * _GOLDEN)
-            uni = np.float64((x >> np.uint64(7)) & np.uint64(0xFFFFFF)) * (1.0 / 16777216.0)  # bits the
-            z = depth[r, c]  # ziggurat's first try leaves unused (it reads bits 0-6 and 32-63)
-            ok = z >= z_min and z <= z_max and abs(cos_inc[r, c]) >= grazing_cos and uni < keep_below
-            if ok and uni < edge_dropout:  # next to a depth jump (4-neighbourhood)
+            z = depth[r, c]
+            u = uni[r * w + c]
+            ok = z >= z_min and z <= z_max and abs(cos_inc[r, c]) >= grazing_cos and u < keep_below
+            if ok and u < edge_dropout:  # next to a depth jump (4-neighbourhood)
                 if c + 1 < w and abs(depth[r, c + 1] - z) > jump_ratio * min(z, depth[r, c + 1]):
                     ok = False
                 elif c > 0 and abs(depth[r, c - 1] - z) > jump_ratio * min(z, depth[r, c - 1]):
@@ -117,7 +129,7 @@ def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dr
                 elif r > 0 and abs(depth[r - 1, c] - z) > jump_ratio * min(z, depth[r - 1, c]):
                     ok = False
             if ok:
-                zz = z + np.float32(_normal(x)) * k_sigma * z * z
+                zz = z + gauss[r * w + c] * k_sigma * z * z
                 if quantum > 0:
                     zz = np.floor(zz * inv_quantum + 0.5) * quantum
                 out[r, c] = zz
@@ -485,10 +497,11 @@ def add_grain(color, seed, sigma, out):  # pragma: no cover (compiled)
     """Sensor noise: ``out = clip(color + sigma * N(0, 1) + 0.5)``, one draw per pixel (luminance);
     the draw of pixel ``i`` comes from the hash of (seed, i)."""
     h, w = color.shape[0], color.shape[1]
-    s = np.uint64(seed)
+    grain = np.empty(h * w, np.float32)
+    standard_normal(seed, grain)
     for r in range(h):
         for c in range(w):
-            g = np.float32(_normal(_mix64(s + np.uint64(r * w + c) * _GOLDEN))) * sigma
+            g = grain[r * w + c] * sigma
             for k in range(3):
                 x = (np.float32(color[r, c, k]) + g) + np.float32(0.5)
-                out[r, c, k] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+                out[r, c, k] = np.uint8(min(max(x, np.float32(0.0)), np.float32(255.0)))
