@@ -20,6 +20,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -753,8 +754,6 @@ class StreamingRecognizer:
     """
 
     def __init__(self, stt: SpeechToText, endpointer: Endpointer, speculate_after_ms: float = 96.0) -> None:
-        from concurrent.futures import ThreadPoolExecutor
-
         if speculate_after_ms >= endpointer.min_silence_ms:
             raise ConfigError(
                 f"speculate_after_ms ({speculate_after_ms}) must be below the endpointer's "
@@ -768,8 +767,12 @@ class StreamingRecognizer:
         self._guess_voiced = -1
         self.speculations = 0
 
-    def feed(self, chunk: np.ndarray) -> Transcript | None:
-        """Add a microphone chunk; the transcript once the utterance has ended, else None."""
+    def submit(self, chunk: np.ndarray) -> Future[Transcript] | None:
+        """Add a microphone chunk without waiting: once the utterance has ended, the future transcript.
+
+        The future is the speculative guess when it is still valid (often finished by now),
+        else a recognition started now. None while the utterance goes on.
+        """
         ep = self.endpointer
         ended = ep.feed(chunk)
         if self._guess is not None and ep.voiced_frames != self._guess_voiced:
@@ -780,11 +783,15 @@ class StreamingRecognizer:
                 self._guess_voiced = ep.voiced_frames
                 self.speculations += 1
             return None
-        if self._guess is not None:
-            result: Transcript = self._guess.result()
-        else:
-            result = self.stt.transcribe(ep.utterance(), SAMPLE_RATE_HZ)
+        if self._guess is None:
+            self._guess = self._pool.submit(self.stt.transcribe, ep.utterance(), SAMPLE_RATE_HZ)
+        result: Future[Transcript] = self._guess
         return result
+
+    def feed(self, chunk: np.ndarray) -> Transcript | None:
+        """Add a microphone chunk; the transcript once the utterance has ended (waits for it), else None."""
+        future = self.submit(chunk)
+        return None if future is None else future.result()
 
     def reset(self) -> None:
         """Listen for the next utterance."""

@@ -16,7 +16,7 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import BaseModel, Field
 
-from language.stt import SAMPLE_RATE_HZ, Endpointer
+from language.stt import SAMPLE_RATE_HZ, Endpointer, StreamingRecognizer
 from orchestrator.skill import Skill, SkillParams
 from semnav.clock import NS_PER_S
 
@@ -64,7 +64,9 @@ class Listen(Skill):
     SUCCESS with ``heard`` (the text) and ``speech_end_ns`` (when the speech ended, run
     clock); FAILURE when nothing was said within ``timeout_s`` or only noise was heard.
     In simulation the recogniser runs inline (lockstep); on a real robot it runs in a
-    worker thread and the skill polls it.
+    worker thread and the skill polls it, and recognition starts speculatively after
+    ``speculate_after_ms`` of silence (:class:`language.stt.StreamingRecognizer`), so most
+    of it is done by the time the endpointer is sure the request has ended.
     """
 
     type_name = "listen"
@@ -72,7 +74,11 @@ class Listen(Skill):
     class Params(SkillParams):
         timeout_s: float = Field(20.0, gt=0.0, le=600.0, description="give up when nothing was understood by then")
         vad: Literal["silero", "energy"] = Field("silero", description="end-of-speech detector")
-        min_silence_ms: float = Field(400.0, ge=50.0, le=5000.0, description="silence that ends the request")
+        min_silence_ms: float = Field(300.0, ge=50.0, le=5000.0, description="silence that ends the request")
+        speculate_after_ms: float = Field(
+            96.0, ge=0.0, le=5000.0,
+            description="real time only: start recognising after this much silence, before the end is certain "
+                        "(0: wait for the end)")
 
     params: Params
     WRITES = {"heard": str, "speech_end_ns": int}
@@ -85,11 +91,18 @@ class Listen(Skill):
             self.endpointer = Endpointer(self.sample_rate_hz, vad=self.params.vad,
                                          min_silence_ms=self.params.min_silence_ms)
             self._pool: ThreadPoolExecutor | None = None
+            self.streaming: StreamingRecognizer | None = None
+            speculate = self.params.speculate_after_ms
+            if not self.services.clock.is_simulated and 0.0 < speculate < self.params.min_silence_ms:
+                self.streaming = StreamingRecognizer(self.stt, self.endpointer, speculate_after_ms=speculate)
 
     def initialise(self) -> None:
         services = self.require_services()
         self.deadline_ns = services.clock.now_ns() + round(self.params.timeout_s * NS_PER_S)
-        self.endpointer.reset()
+        if self.streaming is not None:
+            self.streaming.reset()
+        else:
+            self.endpointer.reset()
         services.robot.microphone.read()  # what was said before we listened is not the request
         self.pending: Future[Any] | None = None
         self.speech_end_ns = 0
@@ -110,7 +123,12 @@ class Listen(Skill):
         now = services.clock.now_ns()
         if self.pending is None:
             chunk = services.robot.microphone.read()
-            if chunk.size and self.endpointer.feed(np.asarray(chunk, dtype=np.float32)):
+            if chunk.size and self.streaming is not None:
+                self.pending = self.streaming.submit(np.asarray(chunk, dtype=np.float32))
+            if self.pending is not None:  # ended; recognition began during the final pause
+                self.speech_end_ns = now - round(self.params.min_silence_ms * 1e6)
+                self.feedback_message = "recognising"
+            elif chunk.size and self.streaming is None and self.endpointer.feed(np.asarray(chunk, dtype=np.float32)):
                 self.speech_end_ns = now - round(self.params.min_silence_ms * 1e6)
                 self._recognise(self.endpointer.utterance())
                 self.feedback_message = "recognising"
