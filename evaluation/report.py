@@ -37,6 +37,8 @@ class TrialRecord:
 
     Lengths in metres, times in seconds. ``failure`` is None for a success, else a
     :class:`FailureCause` value. ``trajectory_xy`` is the ground-truth path driven.
+    ``semantic_map`` says where D came from: ``"mapping tour"`` (the method) or
+    ``"diagnostic: oracle D"`` (the ground-truth objects; not a result of the method).
     """
 
     seed: int
@@ -61,6 +63,7 @@ class TrialRecord:
     tree_status: str = ""
     message: str = ""
     trajectory_xy: list[tuple[float, float]] = field(default_factory=list)
+    semantic_map: str = "mapping tour"
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -88,6 +91,12 @@ class Summary:
     rt: MeanSD
     failures: dict[str, int]
     success_radius_m: float
+    semantic_map: str = "mapping tour"
+
+    @property
+    def diagnostic(self) -> bool:
+        """True when D did not come from the mapping tour (not a result of the method)."""
+        return self.semantic_map != "mapping tour"
 
 
 # The paper's reported numbers (Tables I and II of the seed paper).
@@ -111,7 +120,16 @@ def summarize(trials: Sequence[TrialRecord], *, world: str, success_radius_m: fl
         rt=mean_sd(t.rt_s for t in trials),
         failures=failure_breakdown(t.failure for t in trials),
         success_radius_m=success_radius_m,
+        semantic_map=_one_source(trials),
     )
+
+
+def _one_source(trials: Sequence[TrialRecord]) -> str:
+    sources = sorted({t.semantic_map for t in trials})
+    if len(sources) > 1:
+        raise ValueError(f"trials with D from different sources cannot be summarized together: {sources}")
+    return sources[0] if sources else "mapping tour"
+
 
 
 def _clean(value: Any) -> Any:
@@ -140,17 +158,22 @@ def read_trials_json(path: str | Path) -> list[TrialRecord]:
 def write_table_md(summary: Summary, path: str | Path, *, extra_lines: Sequence[str] = ()) -> Path:
     """Write Table I's layout (Environment, Mean NE (SD), SR, SPL) plus RT, beside the paper."""
     s = summary
+    tag = f", {s.semantic_map}" if s.diagnostic else ""
     rows = [
         "| Environment | Mean NE (SD) | SR | SPL | Mean RT (SD) |",
         "| --- | --- | --- | --- | --- |",
-        f"| {s.world} (semnav, sim, {s.n} trials) | {s.ne.format('m')} | {s.sr_pct:.0f}% | {s.spl:.2f} "
+        f"| {s.world} (semnav, sim, {s.n} trials{tag}) | {s.ne.format('m')} | {s.sr_pct:.0f}% | {s.spl:.2f} "
         f"| {s.rt.format('s')} |",
     ]
     rows += [f"| {r['env']} | {r['ne']} | {r['sr']} | {r['spl']} | {r['rt']} |" for r in PAPER_ROWS]
     failed = sum(s.failures.values())
+    warning = [f"**{s.semantic_map}: table D was made from the simulator's ground-truth objects, not by "
+               "perception on a mapping tour. This measures navigation alone; it is not a result of the method.**",
+               ""] if s.diagnostic else []
     lines = [
-        f"# Table I: simulation results ({s.world})",
+        f"# Table I: simulation results ({s.world}{tag})",
         "",
+        *warning,
         *rows,
         "",
         f"Success: the robot ends within {s.success_radius_m:.2f} m of the goal position of the requested "

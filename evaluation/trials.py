@@ -54,6 +54,9 @@ class TrialConfig:
         tree: the mission tree file.
         maps_dir: where the mapping tour's grid and D are cached.
         log_dir: write one MCAP log per trial there (None: no logs).
+        semantic_map: where D comes from, written into every record: ``"mapping tour"``
+            (the method) or :data:`evaluation.oracle.ORACLE_LABEL` (the ``--oracle-map``
+            diagnostic; ``maps_dir`` then is the oracle folder).
     """
 
     world: str = "apartment"
@@ -64,6 +67,7 @@ class TrialConfig:
     tree: str | None = None
     maps_dir: str | None = None
     log_dir: str | None = None
+    semantic_map: str = "mapping tour"
 
     def tree_path(self) -> Path:
         return Path(self.tree) if self.tree else Path(str(resources.files("trees") / "mission.yaml"))
@@ -243,6 +247,7 @@ def run_trial(plan: TrialPlan, config: TrialConfig, cache: WorldCache,
         start_xy_yaw=plan.start, goal_xy=goal_xy, object_xy=obj_xy, end_xy=(float(end[0]), float(end[1])),
         duration_s=clock.now_ns() / NS_PER_S, tree_status=status.value,
         message=_last_feedback(built), trajectory_xy=trace.xy[::5] + trace.xy[-1:],
+        semantic_map=config.semantic_map,
     )
 
 
