@@ -344,8 +344,8 @@ def gather(flags, step, width, height, d_cam, R, origin, idx, rays):  # pragma: 
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, invalid_id, d_cam, R32, inv_len, R,
-                 origin, fx, fy, cx, cy, tri_v, idx, f_t, f_gid, f_prim, f_uv, f_normal, offsets, tri_color,
+def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, tri_patch, invalid_id, d_cam, R32, inv_len,
+                 R, origin, fx, fy, cx, cy, tri_v, idx, f_t, f_gid, f_prim, f_uv, f_normal, offsets, tri_color,
                  tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h, geom_instance, class_lut, background, ambient,
                  sun_w, sun, headlight, tint, color_out, depth_out, cos_out, inst_out,
                  cls_out):  # pragma: no cover (compiled)
@@ -412,16 +412,39 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, invalid_id
         d0[c] = R[c, 2] - cx * du[c] - cy * dv[c]
     nby, nbx = flags.shape
     nc = nbx + 1
-    for by in range(nby):  # the kept blocks
+    run_end = np.empty(nbx, np.int64)  # per block row: kept runs [bx, run_end[bx]) of one patch
+    coef = np.empty((nbx, 20))
+    for by in range(nby):  # the kept blocks, a block row at a time
         v_lo, v_hi = by * step, min((by + 1) * step, height)
-        for bx in range(nbx):
+        bx = 0
+        while bx < nbx:
             if flags[by, bx] != 0:
+                run_end[bx] = -1
+                bx += 1
                 continue
-            u_lo, u_hi = bx * step, min((bx + 1) * step, width)
             i0 = by * nc + bx
             g = c_gid[i0]
-            if g == invalid_id:
-                for v in range(v_lo, v_hi):
+            tri = offsets[g] + c_prim[i0] if g != invalid_id else -1
+            patch = tri_patch[tri] if g != invalid_id else -1
+            e = bx + 1
+            while e < nbx and flags[by, e] == 0 and c_gid[i0 + e - bx] == g and (
+                    g == invalid_id or tri_patch[offsets[g] + c_prim[i0 + e - bx]] == patch):
+                e += 1
+            run_end[bx] = e
+            if g != invalid_id:  # one plane and one texture mapping over the run: the first triangle's
+                _plane_terms(tri, i0, tri_v, origin, c_normal, d0, du, dv, sun, coef[bx])
+            bx = e
+        for v in range(v_lo, v_hi):
+            bx = 0
+            while bx < nbx:
+                e = run_end[bx]
+                if e < 0:
+                    bx += 1
+                    continue
+                i0 = by * nc + bx
+                g = c_gid[i0]
+                u_lo, u_hi = bx * step, min(e * step, width)
+                if g == invalid_id:
                     for u in range(u_lo, u_hi):
                         i = v * width + u
                         depth_out[i] = 0.0
@@ -430,50 +453,31 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, invalid_id
                         cls_out[i] = class_lut[miss]
                         for c in range(3):
                             color_out[i, c] = background[c]
-                continue
-            tri = offsets[g] + c_prim[i0]
-            ax, ay, az = tri_v[tri, 0, 0], tri_v[tri, 0, 1], tri_v[tri, 0, 2]
-            e1x, e1y, e1z = tri_v[tri, 1, 0] - ax, tri_v[tri, 1, 1] - ay, tri_v[tri, 1, 2] - az
-            e2x, e2y, e2z = tri_v[tri, 2, 0] - ax, tri_v[tri, 2, 1] - ay, tri_v[tri, 2, 2] - az
-            tx, ty, tz = origin[0] - ax, origin[1] - ay, origin[2] - az
-            qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x  # T x e1
-            mx, my, mz = e2y * e1z - e2z * e1y, e2z * e1x - e2x * e1z, e2x * e1y - e2y * e1x  # e2 x e1
-            wx, wy, wz = e2y * tz - e2z * ty, e2z * tx - e2x * tz, e2x * ty - e2y * tx  # e2 x T
-            nx, ny, nz = c_normal[i0, 0], c_normal[i0, 1], c_normal[i0, 2]
-            # det = D.(e2 x e1), u = D.(e2 x T) / det, v = D.(T x e1) / det, t = e2.(T x e1) / det
-            det0 = mx * d0[0] + my * d0[1] + mz * d0[2]
-            det_u = mx * du[0] + my * du[1] + mz * du[2]
-            det_v = mx * dv[0] + my * dv[1] + mz * dv[2]
-            bu0 = wx * d0[0] + wy * d0[1] + wz * d0[2]
-            bu_u = wx * du[0] + wy * du[1] + wz * du[2]
-            bu_v = wx * dv[0] + wy * dv[1] + wz * dv[2]
-            bv0 = qx * d0[0] + qy * d0[1] + qz * d0[2]
-            bv_u = qx * du[0] + qy * du[1] + qz * du[2]
-            bv_v = qx * dv[0] + qy * dv[1] + qz * dv[2]
-            nd0 = nx * d0[0] + ny * d0[1] + nz * d0[2]
-            nd_u = nx * du[0] + ny * du[1] + nz * du[2]
-            nd_v = nx * dv[0] + ny * dv[1] + nz * dv[2]
-            t_num = qx * e2x + qy * e2y + qz * e2z
-            s = nx * sun[0] + ny * sun[1] + nz * sun[2]
-            # one plane, the camera on one side of it: the side seen is the same over the block
-            lit = ambient + sun_w * max(s if nd0 + (u_lo + 0.5 * step) * nd_u + (v_lo + 0.5 * step) * nd_v < 0
-                                        else -s, 0.0)
-            r0, g0, b0 = tri_color[tri, 0] * tint[0], tri_color[tri, 1] * tint[1], tri_color[tri, 2] * tint[2]
-            tex = tri_tex[tri]
-            ins = geom_instance[g]
-            cls = class_lut[ins]
-            for v in range(v_lo, v_hi):
+                    bx = e
+                    continue
+                cf = coef[bx]
+                det_v0 = cf[0] + v * cf[2]
+                bu_v0 = cf[3] + v * cf[5]
+                bv_v0 = cf[6] + v * cf[8]
+                nd_v0 = cf[9] + v * cf[11]
+                det_u, bu_u, bv_u, nd_u, t_num = cf[1], cf[4], cf[7], cf[10], cf[12]
+                tri = offsets[g] + c_prim[i0]
+                lit = ambient + sun_w * cf[13]
+                r0, g0, b0 = tri_color[tri, 0] * tint[0], tri_color[tri, 1] * tint[1], tri_color[tri, 2] * tint[2]
+                tex = tri_tex[tri]
+                ins = geom_instance[g]
+                cls = class_lut[ins]
                 for u in range(u_lo, u_hi):
                     i = v * width + u
-                    inv_det = 1.0 / (det0 + u * det_u + v * det_v)
+                    inv_det = 1.0 / (det_v0 + u * det_u)
                     depth_out[i] = t_num * inv_det
-                    cos_i = abs(nd0 + u * nd_u + v * nd_v) * inv_len[i]
+                    cos_i = abs(nd_v0 + u * nd_u) * inv_len[i]
                     cos_out[i] = cos_i
                     light = lit + headlight * cos_i
                     r, gg, b = r0 * light, g0 * light, b0 * light
                     if tex >= 0:
-                        b1 = (bu0 + u * bu_u + v * bu_v) * inv_det
-                        b2 = (bv0 + u * bv_u + v * bv_v) * inv_det
+                        b1 = (bu_v0 + u * bu_u) * inv_det
+                        b2 = (bv_v0 + u * bv_u) * inv_det
                         u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
                         tu = u0 + (tri_uv[tri, 1, 0] - u0) * b1 + (tri_uv[tri, 2, 0] - u0) * b2
                         tv = v0 + (tri_uv[tri, 1, 1] - v0) * b1 + (tri_uv[tri, 2, 1] - v0) * b2
@@ -490,6 +494,34 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, invalid_id
                         color_out[i, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
                     inst_out[i] = ins
                     cls_out[i] = cls
+                bx = e
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _plane_terms(tri, i0, tri_v, origin, c_normal, d0, du, dv, sun, out):  # pragma: no cover (compiled)
+    """Per-triangle terms of the closed-form hit: with the ray D = d0 + u du + v dv,
+    det = D.(e2 x e1), b1 = D.(e2 x T) / det, b2 = D.(T x e1) / det, t = e2.(T x e1) / det,
+    n.D (Moller-Trumbore, T = origin - vertex 0); each dot product as (at 0, per u, per v).
+    out[13]: the sun's cosine on the side the camera sees."""
+    ax, ay, az = tri_v[tri, 0, 0], tri_v[tri, 0, 1], tri_v[tri, 0, 2]
+    e1x, e1y, e1z = tri_v[tri, 1, 0] - ax, tri_v[tri, 1, 1] - ay, tri_v[tri, 1, 2] - az
+    e2x, e2y, e2z = tri_v[tri, 2, 0] - ax, tri_v[tri, 2, 1] - ay, tri_v[tri, 2, 2] - az
+    tx, ty, tz = origin[0] - ax, origin[1] - ay, origin[2] - az
+    qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x  # T x e1
+    nx, ny, nz = c_normal[i0, 0], c_normal[i0, 1], c_normal[i0, 2]
+    vec = ((e2y * e1z - e2z * e1y, e2z * e1x - e2x * e1z, e2x * e1y - e2y * e1x),  # e2 x e1
+           (e2y * tz - e2z * ty, e2z * tx - e2x * tz, e2x * ty - e2y * tx),  # e2 x T
+           (qx, qy, qz), (np.float64(nx), np.float64(ny), np.float64(nz)))
+    for j in range(4):
+        a, b, c = vec[j]
+        out[3 * j] = a * d0[0] + b * d0[1] + c * d0[2]
+        out[3 * j + 1] = a * du[0] + b * du[1] + c * du[2]
+        out[3 * j + 2] = a * dv[0] + b * dv[1] + c * dv[2]
+    out[12] = qx * e2x + qy * e2y + qz * e2z
+    s = nx * sun[0] + ny * sun[1] + nz * sun[2]
+    # the camera is on one side of the plane: n.D has one sign for every ray that meets it
+    seen_from_front = (nx * tx + ny * ty + nz * tz) > 0
+    out[13] = max(s if seen_from_front else -s, 0.0)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

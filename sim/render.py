@@ -270,8 +270,8 @@ class Renderer:
             cast = (np.zeros(0, np.float32), np.zeros(0, np.uint32), np.zeros(0, np.uint32),
                     np.zeros((0, 2), np.float32), np.zeros((0, 3), np.float32))
         self.last_cast_fraction = (m + nc) / n
-        kern.shade_blocks(flags, s, w, h, c_gid, c_prim, c_normal, invalid, d_cam, R32, inv_len, R, origin, fx, fy,
-                          cx, cy, self._tri_v, idx[:m], *cast, *material, *outputs)
+        kern.shade_blocks(flags, s, w, h, c_gid, c_prim, c_normal, self._tri_patch, invalid, d_cam, R32, inv_len, R,
+                          origin, fx, fy, cx, cy, self._tri_v, idx[:m], *cast, *material, *outputs)
 
 
 def edges_and_patches(tris: NDArray[np.int64], tri_v: NDArray[np.float64], tri_uv: NDArray[np.float32],
