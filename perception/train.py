@@ -322,16 +322,18 @@ def train_pointnet(
     minutes: float = 3.0,
     seed: int = 0,
     batch: int = 8,
-    lr: float = 3e-3,
+    lr: float | None = None,
     cfg: PointNetConfig | None = None,
     progress: Progress | None = None,
     init: Path | None = None,
-    coco_only: bool = True,
+    coco_only: bool = False,
 ) -> TrainReport:
     """Train the PointNet segmenter for ``minutes`` of wall time and save fp16 weights.
 
     Targets come from :func:`pointnet_targets` (``coco_only``: only COCO-class instances
-    are objects). ``cfg`` defaults to :class:`PointNetConfig` with the ``TRAIN_FEATURES``
+    are objects; off by default: measured on the AWS worlds, it teaches the network to
+    never predict boundaries, as two COCO objects rarely touch). ``lr`` defaults to 3e-3
+    from scratch and 1e-3 when continuing from ``init``. ``cfg`` defaults to :class:`PointNetConfig` with the ``TRAIN_FEATURES``
     point features; weights from ``init`` with fewer input features are widened to it
     (the new inputs start with zero weights, so the network starts where ``init`` was).
     """
@@ -349,6 +351,7 @@ def train_pointnet(
     else:
         cfg = cfg or PointNetConfig(features=TRAIN_FEATURES)
         model = build_pointnet(cfg).train()
+    lr = lr if lr is not None else (1e-3 if init is not None else 3e-3)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     n = len(cache["color"])
     feats, labels, valids = [], [], []
