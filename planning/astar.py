@@ -14,6 +14,7 @@ the search narrow on open maps without changing the optimum.
 from __future__ import annotations
 
 import enum
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -23,11 +24,13 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 from scipy import ndimage
 
-from planning.costmap import INSCRIBED, NO_INFORMATION, Costmap
+from planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
 from semnav.geometry import Pose2D
 
-__all__ = ["GridPath", "astar_grid", "octile_distance", "PlanStatus", "PlanResult", "PlannerParams",
-           "GlobalPlanner", "resolve_goal", "shortcut_path"]
+log = logging.getLogger(__name__)
+
+__all__ = ["GridPath", "astar_grid", "search_to_any", "octile_distance", "PlanStatus", "PlanResult",
+           "PlannerParams", "GlobalPlanner", "resolve_goal", "approach_cells", "shortcut_path"]
 
 SQRT2 = math.sqrt(2.0)
 _DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
@@ -66,7 +69,13 @@ def _less(fa: float, ha: float, fb: float, hb: float) -> bool:
 
 
 @numba.njit(cache=True)
-def _search(blocked, mult, h_scale, s_r, s_c, g_r, g_c, dr, dc):  # pragma: no cover - compiled
+def _search(blocked, mult, h_scale, s_r, s_c, g_r, g_c, dr, dc, goal_cost):  # pragma: no cover - compiled
+    """A* to the goal cells (``goal_cost`` finite: the cost of ending there), heuristic towards (g_r, g_c).
+
+    With one goal (cost 0) and ``h_scale`` the smallest multiplier this is plain A*; with a
+    set of goals and ``h_scale`` 0 it is Dijkstra that returns the goal of least
+    ``g + goal_cost`` (it stops once no cheaper one can be popped).
+    """
     height, width = blocked.shape
     n = height * width
     g = np.full(n, np.inf)
@@ -78,7 +87,8 @@ def _search(blocked, mult, h_scale, s_r, s_c, g_r, g_c, dr, dc):  # pragma: no c
     heap_v = np.empty(cap, dtype=np.int64)
     size = 0
     start = s_r * width + s_c
-    goal = g_r * width + g_c
+    goal = -1
+    best_total = np.inf
     sq2m1 = math.sqrt(2.0) - 1.0
 
     g[start] = 0.0
@@ -108,10 +118,17 @@ def _search(blocked, mult, h_scale, s_r, s_c, g_r, g_c, dr, dc):  # pragma: no c
             heap_f[i], heap_h[i], heap_v[i] = lf, lh, lv
         if closed[cur]:
             continue
+        if g[cur] >= best_total:
+            break  # no goal popped from here on can end cheaper
         closed[cur] = True
         expanded += 1
-        if cur == goal:
-            break
+        if goal_cost[cur] < np.inf:
+            total = g[cur] + goal_cost[cur]
+            if total < best_total:
+                best_total = total
+                goal = cur
+            if h_scale > 0.0:
+                break
         r = cur // width
         c = cur - r * width
         gc = g[cur]
@@ -156,7 +173,7 @@ def _search(blocked, mult, h_scale, s_r, s_c, g_r, g_c, dr, dc):  # pragma: no c
                     else:
                         break
                 heap_f[i], heap_h[i], heap_v[i] = ff, hh, nb
-    if not closed[goal]:
+    if goal < 0:
         return np.empty(0, dtype=np.int64), np.inf, expanded
     count = 1
     v = goal
@@ -208,8 +225,29 @@ def astar_grid(blocked: NDArray[np.bool_], start_rc: tuple[int, int], goal_rc: t
             raise ValueError(f"{name} cell {(r, c)} is outside the {h}x{w} grid")
         if blocked[r, c]:
             raise ValueError(f"{name} cell {(r, c)} is blocked")
+    goal_cost = np.full(h * w, np.inf)
+    goal_cost[int(goal_rc[0]) * w + int(goal_rc[1])] = 0.0
     flat, cost, expanded = _search(blocked, mult, h_scale, int(start_rc[0]), int(start_rc[1]),
-                                   int(goal_rc[0]), int(goal_rc[1]), _DR, _DC)
+                                   int(goal_rc[0]), int(goal_rc[1]), _DR, _DC, goal_cost)
+    cells = np.stack([flat // w, flat % w], axis=1) if flat.size else np.empty((0, 2), np.int64)
+    return GridPath(cells.astype(np.int64), float(cost), int(expanded))
+
+
+def search_to_any(blocked: NDArray[np.bool_], start_rc: tuple[int, int], goal_cells: NDArray[np.int64],
+                  goal_costs: NDArray[np.float64], multiplier: NDArray[np.float64]) -> GridPath:
+    """The cheapest path to any of ``goal_cells`` ((N, 2) row, col), ending there costing ``goal_costs`` more.
+
+    Dijkstra from the start (it stops as soon as no goal can end cheaper), so the goal it
+    returns minimises path cost + goal cost: e.g. the approach pose of an object that is
+    easiest to get to. ``GridPath.cost`` is the path cost alone.
+    """
+    blocked = np.ascontiguousarray(blocked, dtype=np.bool_)
+    h, w = blocked.shape
+    goal_cost = np.full(h * w, np.inf)
+    if goal_cells.shape[0]:
+        goal_cost[goal_cells[:, 0] * w + goal_cells[:, 1]] = np.asarray(goal_costs, dtype=np.float64)
+    flat, cost, expanded = _search(blocked, np.ascontiguousarray(multiplier, dtype=np.float64), 0.0,
+                                   int(start_rc[0]), int(start_rc[1]), 0, 0, _DR, _DC, goal_cost)
     cells = np.stack([flat // w, flat % w], axis=1) if flat.size else np.empty((0, 2), np.int64)
     return GridPath(cells.astype(np.int64), float(cost), int(expanded))
 
@@ -264,10 +302,23 @@ class PlannerParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     cost_weight: float = Field(3.0, ge=0.0, description="multiplier = 1 + cost_weight * cost/252")
+    narrow_cost: int = Field(210, ge=1, le=252,
+                             description="cells this costly (within ~6 cm of the inscribed radius) are a narrow "
+                                         "passage")
+    narrow_weight: float = Field(15.0, ge=0.0, description="extra multiplier there: take a wider way if there is one")
     smooth: bool = True
     goal_tolerance_m: float = Field(0.5, ge=0.0, description="how far a blocked goal may move")
     start_escape_m: float = Field(0.35, ge=0.0, description="how far a blocked start may move")
     waypoint_spacing_m: float = Field(0.05, gt=0.0)
+    line_of_sight: bool = Field(True, description="object goals: the pose must see the object (no other obstacle "
+                                                  "between)")
+    see_through_margin_m: float = Field(0.05, ge=0.0,
+                                        description="object goals: obstacle cells this far beyond the object's own "
+                                                    "depth still count as the object")
+    goal_slack_m: float = Field(0.10, ge=0.0,
+                                description="object goals: poses this much farther than the nearest one are as good")
+    goal_cost_weight: float = Field(10.0, ge=0.0,
+                                    description="object goals: a goal cell's cost/252 adds this many cells of path")
 
 
 @numba.njit(cache=True)
@@ -392,6 +443,80 @@ def resolve_goal(traversable: NDArray[np.bool_], start_rc: tuple[int, int], targ
     return int(rr.flat[i]), int(cc.flat[i])
 
 
+def approach_cells(traversable: NDArray[np.bool_], lethal: NDArray[np.bool_], start_rc: tuple[int, int],
+                   target_rc: tuple[float, float], radius_cells: float, *, line_of_sight: bool = True,
+                   see_through_cells: float = 2.0) -> tuple[NDArray[np.int64], NDArray[np.float64], bool]:
+    """Cells a robot could stand on to be at an object: traversable, reachable, within the radius, seeing it.
+
+    A cell sees the target when the straight line from the target to the cell meets no
+    lethal cell beyond the target's own obstacle. The obstacle's extent on the cell's side
+    is taken to be what it is on the other side of the target (the same line continued
+    behind it; an object is about as deep on both sides of its centre), plus
+    ``see_through_cells``. So a couch standing against a wall is seen from the room, not
+    from behind the wall (there the line crosses the wall too); a teddy bear on a bed is
+    seen across the bed, which extends as far behind it.
+
+    Args:
+        traversable: cells the robot centre may occupy.
+        lethal: obstacle cells (the static map and live obstacles, unknown if lethal).
+        start_rc: the robot's cell; candidates must be connected to it.
+        target_rc: (row, col) of the target, fractional.
+        radius_cells: the approach radius.
+
+    Returns:
+        ((N, 2) cells, their distances to the target in cells, whether they see it).
+        Without any reachable cell that sees the target, the reachable cells within the
+        radius are returned with False (the caller may still go as near as possible).
+    """
+    empty = (np.empty((0, 2), np.int64), np.empty(0), False)
+    labels, _ = ndimage.label(traversable)
+    lab = labels[start_rc]
+    if lab == 0:
+        return empty
+    h, w = traversable.shape
+    tr, tc = target_rc
+    k = int(math.ceil(radius_cells)) + 1
+    r0, r1 = max(0, int(tr) - k), min(h, int(tr) + k + 1)
+    c0, c1 = max(0, int(tc) - k), min(w, int(tc) + k + 1)
+    if r0 >= r1 or c0 >= c1:
+        return empty
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    d = np.hypot(rr + 0.5 - tr, cc + 0.5 - tc)
+    ok = (labels[r0:r1, c0:c1] == lab) & (d <= radius_cells)
+    rows, cols, dist = rr[ok], cc[ok], d[ok]
+    if rows.size == 0:
+        return empty
+    cells = np.stack([rows, cols], axis=1).astype(np.int64)
+    if not line_of_sight:
+        return cells, dist, True
+    # sample every segment target -> candidate, and its mirror behind the target, at a quarter cell
+    n = max(2, int(math.ceil(radius_cells * 4)) + 1)
+    t = np.linspace(0.0, 1.0, n)[None, :]
+    ur, uc = (rows + 0.5 - tr) / np.maximum(dist, 1e-9), (cols + 0.5 - tc) / np.maximum(dist, 1e-9)
+    along = dist[:, None] * t
+
+    def lethal_at(sign: float) -> NDArray[np.bool_]:
+        ir = np.floor(tr + sign * ur[:, None] * along).astype(np.int64)
+        ic = np.floor(tc + sign * uc[:, None] * along).astype(np.int64)
+        inside = (ir >= 0) & (ir < h) & (ic >= 0) & (ic < w)
+        out = np.ones(ir.shape, dtype=np.bool_)  # beyond the map counts as more obstacle
+        out[inside] = lethal[ir[inside], ic[inside]]
+        return out
+
+    hit = lethal_at(1.0)
+    behind = lethal_at(-1.0)
+    # how deep the target sits in its obstacle seen along this line: the obstacle's extent behind
+    # the target (an object is about as deep on both sides of its centre); 0 when it is in free space
+    first_free = np.where((~behind).any(axis=1), np.argmax(~behind, axis=1), n - 1)
+    depth = np.take_along_axis(along, first_free[:, None], axis=1)
+    depth = np.where(behind[:, :1], depth, 0.0)
+    allowed = depth + see_through_cells
+    sees = ~(hit & (along > allowed)).any(axis=1)
+    if not sees.any():
+        return cells, dist, False
+    return cells[sees], dist[sees], True
+
+
 class GlobalPlanner:
     """A* on a :class:`planning.costmap.Costmap`, with smoothing and goal resolution.
 
@@ -405,10 +530,12 @@ class GlobalPlanner:
 
     def layers(self, costmap: Costmap) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.uint8]]:
         """(blocked, per-cell cost multiplier, raw costs) that the search runs on."""
+        p = self.params
         costs = costmap.costs
         blocked = (costs >= INSCRIBED) & (costs != NO_INFORMATION)
         c = np.where(costs == NO_INFORMATION, 252, np.minimum(costs, 252)).astype(np.float64)
-        return blocked, 1.0 + self.params.cost_weight * c / 252.0, costs
+        narrow = (costs >= p.narrow_cost) & (costs <= 252)
+        return blocked, 1.0 + p.cost_weight * c / 252.0 + p.narrow_weight * narrow, costs
 
     def plan(self, costmap: Costmap, start: Pose2D, goal: Pose2D | None = None, *,
              target_xy: tuple[float, float] | None = None, tolerance_m: float | None = None) -> PlanResult:
@@ -420,8 +547,9 @@ class GlobalPlanner:
             goal: the goal pose; if it is blocked it is moved to the nearest reachable cell
                 within ``tolerance_m`` (keeping its yaw).
             target_xy: instead of ``goal``, a point to approach (it may lie inside an
-                object): the goal becomes the nearest reachable cell within
-                ``tolerance_m`` of it, facing the point.
+                object): the goal becomes a reachable cell within ``tolerance_m`` of it
+                that sees it, facing the point (see :meth:`_approach`: among the nearest
+                such cells, the one easiest to reach).
             tolerance_m: defaults to ``params.goal_tolerance_m``.
         """
         if (goal is None) == (target_xy is None):
@@ -453,13 +581,18 @@ class GlobalPlanner:
             found_path = astar_grid(blocked, (sr, sc), (gr, gc), mult)
             goal_rc = (gr, gc) if found_path.found else None
         exact_goal = goal_rc is not None
-        if goal_rc is None:
+        if goal_rc is None and target_xy is not None:
+            found_path = self._approach(costmap, blocked, mult, costs, (sr, sc), target_rc, tol_m / res)
+            if found_path is not None:
+                goal_rc = (int(found_path.cells[-1, 0]), int(found_path.cells[-1, 1]))
+        elif goal_rc is None:
             goal_rc = resolve_goal(traversable, (sr, sc), target_rc, tol_m / res, costs)
-            if goal_rc is None:
-                status = PlanStatus.GOAL_IN_OBSTACLE if (costmap.in_bounds(gr, gc) and blocked[gr, gc]) \
-                    else PlanStatus.NO_REACHABLE_GOAL
-                return _fail(status, f"no reachable free pose lies within {tol_m:.2f} m of ({tx:.2f}, {ty:.2f})")
-            found_path = astar_grid(blocked, (sr, sc), goal_rc, mult)
+            if goal_rc is not None:
+                found_path = astar_grid(blocked, (sr, sc), goal_rc, mult)
+        if goal_rc is None or found_path is None:
+            status = PlanStatus.GOAL_IN_OBSTACLE if (costmap.in_bounds(gr, gc) and blocked[gr, gc]) \
+                else PlanStatus.NO_REACHABLE_GOAL
+            return _fail(status, f"no reachable free pose lies within {tol_m:.2f} m of ({tx:.2f}, {ty:.2f})")
         gx, gy = costmap.cell_to_world(*goal_rc)
         if goal is not None:
             final_yaw = goal.yaw_rad
@@ -483,6 +616,35 @@ class GlobalPlanner:
         return PlanResult(poses, found_path.cost, PlanStatus.OK, f"path of {length:.2f} m",
                           Pose2D(float(poses[-1, 0]), float(poses[-1, 1]), final_yaw), length,
                           found_path.expanded, found_path.cells)
+
+
+    def _approach(self, costmap: Costmap, blocked: NDArray[np.bool_], mult: NDArray[np.float64],
+                  costs: NDArray[np.uint8], start_rc: tuple[int, int], target_rc: tuple[float, float],
+                  radius_cells: float) -> GridPath | None:
+        """The path to the approach pose of a target point (an object), or None when there is none.
+
+        The candidates are :func:`approach_cells` (seeing the object when any reachable
+        cell does); those within ``goal_slack_m`` of the nearest are equally "at the
+        object", and among them the search takes the one that is cheapest to reach plus
+        ``goal_cost_weight`` cells per unit of its own cost (a pose with room around it),
+        plus the extra distance.
+        """
+        p = self.params
+        res = costmap.resolution_m
+        lethal = costs == LETHAL
+        cells, dist, sees = approach_cells(~blocked, lethal, start_rc, target_rc, radius_cells,
+                                           line_of_sight=p.line_of_sight,
+                                           see_through_cells=p.see_through_margin_m / res)
+        if cells.shape[0] == 0:
+            return None
+        if not sees:
+            log.info("no reachable pose within %.2f m sees the target; going as near as possible", radius_cells * res)
+        near = dist <= dist.min() + p.goal_slack_m / res
+        cells, dist = cells[near], dist[near]
+        c = np.minimum(costs[cells[:, 0], cells[:, 1]], 252).astype(np.float64)
+        extra = (dist - dist.min()) + p.goal_cost_weight * c / 252.0
+        path = search_to_any(blocked, start_rc, cells, extra, mult)
+        return path if path.found else None
 
 
 def _fail(status: PlanStatus, message: str, expanded: int = 0) -> PlanResult:

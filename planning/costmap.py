@@ -75,6 +75,7 @@ class Costmap:
         self._unknown = static_map.data < 0
         self._obstacles = np.zeros(static_map.data.shape, dtype=np.bool_)
         self._costs: NDArray[np.uint8] | None = None
+        self._clearance: NDArray[np.float64] | None = None
 
     # ----------------------------------------------------------------- geometry
     @property
@@ -117,13 +118,35 @@ class Costmap:
             self._costs = self._inflate()
         return self._costs
 
+    @property
+    def clearance(self) -> NDArray[np.float64]:
+        """(H, W) metres from each cell centre to the nearest blocking cell's centre (0 on them).
+
+        The inflation is a function of it; the controller uses it where the costs are flat
+        (every cell within the inscribed radius costs ``INSCRIBED``).
+        """
+        if self._costs is None or self._clearance is None:
+            self._costs = self._inflate()
+        assert self._clearance is not None
+        return self._clearance
+
+    def clearances_at(self, x_m: NDArray[np.float64], y_m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Vectorised :attr:`clearance` at world points; 0 outside the map."""
+        r, c = self.grid.world_to_grid(x_m, y_m)
+        ok = self.grid.in_bounds(r, c)
+        out = np.zeros(np.shape(r), dtype=np.float64)
+        out[ok] = self.clearance[r[ok], c[ok]]
+        return out
+
     def _inflate(self) -> NDArray[np.uint8]:
         p = self.params
         lethal = self._static_lethal | self._obstacles
         blocking = lethal | (self._unknown if p.unknown_is_lethal else np.zeros_like(lethal))
         costs = np.zeros(lethal.shape, dtype=np.uint8)
+        self._clearance = np.full(lethal.shape, np.inf)
         if blocking.any():
             dist_m = ndimage.distance_transform_edt(~blocking) * self.resolution_m
+            self._clearance = dist_m
             decay = MAX_NON_OBSTACLE * np.exp(-p.cost_scaling_factor * (dist_m - p.inscribed_radius_m))
             infl = np.where(dist_m <= p.inflation_radius_m, np.minimum(decay, MAX_NON_OBSTACLE), 0.0)
             costs = infl.astype(np.uint8)

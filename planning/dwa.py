@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from planning.costmap import INSCRIBED, NO_INFORMATION, Costmap
+from planning.costmap import INSCRIBED, LETHAL as LETHAL_COST, NO_INFORMATION, Costmap
 from robot.interface import VelocityLimits
 from semnav.geometry import Pose2D, wrap_angle
 
@@ -53,9 +53,24 @@ class DWAParams(BaseModel):
     heading_bias: float = Field(2.0, ge=0.0, description="per radian off the path direction")
     forward_point_distance_m: float = Field(0.325, ge=0.0)
     lookahead_m: float = Field(1.2, gt=0.0)
-    xy_goal_tolerance_m: float = Field(0.06, gt=0.0)
+    min_lookahead_m: float = Field(0.3, ge=0.0, description="clear_line_lookahead never takes a nearer local goal")
+    xy_goal_tolerance_m: float = Field(0.08, gt=0.0, description="arrived this close to the goal (Nav2: 0.25)")
     final_approach_m: float = Field(0.5, ge=0.0, description="head straight for the goal this close to it")
     yaw_goal_tolerance_rad: float = Field(0.15, gt=0.0)
+    stateful_goal_check: bool = Field(True, description="once within xy tolerance only turn to the goal heading "
+                                                        "(Nav2's stateful goal checker): localization jitter does "
+                                                        "not send it driving again")
+    track_when_stalled: bool = Field(True, description="in narrow passages, and when sampling finds no way forward, "
+                                                       "track the path closely (turn in place, then a slow "
+                                                       "pure-pursuit arc)")
+    track_cost: int = Field(200, ge=1, le=255, description="a narrow passage: the robot's cell costs this much "
+                                                          "(clearance within ~0.1 m of the inscribed radius)")
+    track_lookahead_m: float = Field(0.25, gt=0.0, description="the tracker's carrot distance along the path")
+    track_speed_mps: float = Field(0.12, gt=0.0, description="the tracker's speed")
+    track_rotate_rad: float = Field(0.5, gt=0.0, description="the tracker turns in place beyond this heading error")
+    clear_line_lookahead: bool = Field(True, description="the local goal is the farthest path point within lookahead "
+                                                         "that the robot sees along a collision-free line (no corner "
+                                                         "cutting in narrow passages)")
     rotate_to_path_rad: float = Field(1.0, gt=0.0)
     rotate_in_place_radps: float = Field(0.8, gt=0.0)
 
@@ -124,11 +139,18 @@ class DWAController:
         self._goal: Pose2D | None = None
         self._progress_index = 0
         self._rotating = False
+        self._xy_reached = False
 
     def set_path(self, path: NDArray[np.float64], goal: Pose2D) -> None:
-        """Follow ``path`` ((N, 3) x, y, yaw in ``map``) to ``goal``."""
+        """Follow ``path`` ((N, 3) x, y, yaw in ``map``) to ``goal``.
+
+        A replan to (nearly) the same goal keeps the goal checker's state.
+        """
         if path.ndim != 2 or path.shape[0] == 0 or path.shape[1] < 2:
             raise ValueError(f"path must be a non-empty (N, 2|3) array, got shape {path.shape}")
+        old = self._goal
+        if old is None or math.hypot(old.x_m - goal.x_m, old.y_m - goal.y_m) > 0.5 * self.params.xy_goal_tolerance_m:
+            self._xy_reached = False
         self._path = np.asarray(path, dtype=np.float64)
         self._goal = goal
         self._progress_index = 0
@@ -165,6 +187,8 @@ class DWAController:
         goal = self._goal
         d_goal = math.hypot(goal.x_m - pose.x_m, goal.y_m - pose.y_m)
         if d_goal <= p.xy_goal_tolerance_m:
+            self._xy_reached = p.stateful_goal_check
+        if d_goal <= p.xy_goal_tolerance_m or self._xy_reached:
             err = wrap_angle(goal.yaw_rad - pose.yaw_rad)
             if abs(err) <= p.yaw_goal_tolerance_rad:
                 return ControlCommand(0.0, 0.0, ControlStatus.ARRIVED, d_goal)
@@ -174,7 +198,7 @@ class DWAController:
             if cmd is not None:
                 return cmd
         i = self._nearest_index(pose)
-        local = self._local_goal(i)
+        local = self._local_goal(i, pose, costmap)
         heading_err = wrap_angle(math.atan2(local[1] - pose.y_m, local[0] - pose.x_m) - pose.yaw_rad)
         # turn in place when the path turns away, until roughly aligned (hysteresis)
         limit = 0.25 * p.rotate_to_path_rad if self._rotating else p.rotate_to_path_rad
@@ -184,13 +208,74 @@ class DWAController:
                 return ControlCommand(max(0.0, v_mps - p.acc_v_mps2 * p.control_period_s), 0.0,
                                       ControlStatus.ROTATING, d_goal)
             return ControlCommand(0.0, self._turn_rate(heading_err, w_radps), ControlStatus.ROTATING, d_goal)
+        if p.track_when_stalled and costmap.cost_at(pose.x_m, pose.y_m) >= p.track_cost:
+            # in a narrow passage: follow the path closely first, sample only if that finds nothing
+            tracked = self._track(pose, v_mps, w_radps, costmap, i, d_goal)
+            if tracked is not None:
+                return tracked
         cmd = self._sample(pose, v_mps, w_radps, costmap, local, i, d_goal)
+        stalled = cmd.status is ControlStatus.NO_VALID_TRAJECTORY or (
+            cmd.status is ControlStatus.DRIVING and cmd.v_mps < 0.03 and abs(cmd.w_radps) < 0.1)
+        if stalled and p.track_when_stalled:
+            tracked = self._track(pose, v_mps, w_radps, costmap, i, d_goal)
+            if tracked is not None:
+                return tracked
         if cmd.status is ControlStatus.DRIVING and cmd.v_mps < 0.05 and abs(heading_err) > 0.3:
             # creeping at a heading that does not lead to the path: turn towards it in place instead
             # (a circular robot can always turn where it stands)
             self._rotating = True
             return ControlCommand(0.0, self._turn_rate(heading_err, w_radps), ControlStatus.ROTATING, d_goal)
         return cmd
+
+    def _track(self, pose: Pose2D, v_now: float, w_now: float, costmap: Costmap, i: int,
+               d_goal: float) -> ControlCommand | None:
+        """Close path tracking for where the sampling finds nothing: narrow doors and corridors.
+
+        Constant-velocity roll-outs of ``sim_time_s`` cannot follow a path that turns inside
+        a passage barely wider than the robot, so every one of them leaves it and DWA
+        stalls. Here the robot follows the path itself: it turns in place towards the path
+        point ``track_lookahead_m`` ahead until roughly facing it (a disc robot can always
+        turn where it stands), then drives the pure-pursuit arc to that point slowly, if
+        the arc up to the point is admissible, else to a nearer path point (a corner is
+        taken in short steps). None when no such motion exists.
+        """
+        p = self.params
+        errs = []
+        for k, ahead in enumerate((p.track_lookahead_m, 0.6 * p.track_lookahead_m, 0.3 * p.track_lookahead_m)):
+            carrot = self._point_along(i, ahead)
+            dx, dy = carrot[0] - pose.x_m, carrot[1] - pose.y_m
+            dist = math.hypot(dx, dy)
+            if dist < 1e-3:
+                continue
+            err = wrap_angle(math.atan2(dy, dx) - pose.yaw_rad)
+            errs.append(err)
+            if k == 0 and abs(err) > p.track_rotate_rad:
+                if abs(v_now) > 0.05:
+                    return ControlCommand(max(0.0, v_now - p.acc_v_mps2 * p.control_period_s), 0.0,
+                                          ControlStatus.ROTATING, d_goal)
+                return ControlCommand(0.0, self._turn_rate(err, w_now), ControlStatus.ROTATING, d_goal)
+            if abs(err) > p.track_rotate_rad:
+                continue
+            # the arc to the carrot; a nearer carrot when that one cuts a corner
+            curvature = 2.0 * math.sin(err) / dist
+            for v in (p.track_speed_mps, 0.5 * p.track_speed_mps):
+                v = max(min(v, v_now + p.acc_v_mps2 * p.control_period_s), 0.02)
+                w = float(np.clip(v * curvature, -p.max_w_radps, p.max_w_radps))
+                traj = rollout(pose, np.array([v]), np.array([w]), max(p.sim_dt_s, dist / v), p.sim_dt_s)
+                costs = costmap.costs_at(traj[..., 0], traj[..., 1]).astype(np.int16)
+                costs = np.where(costs == NO_INFORMATION, 128, costs)
+                if self._admissible(pose, traj, costs, costmap)[0]:
+                    return ControlCommand(v, w, ControlStatus.DRIVING, d_goal)
+        if errs and abs(errs[-1]) > 0.1:  # no arc is free: face the nearest carrot exactly, then try again
+            return ControlCommand(0.0, self._turn_rate(errs[-1], w_now), ControlStatus.ROTATING, d_goal)
+        return None
+
+    def _point_along(self, i: int, distance_m: float) -> NDArray[np.float64]:
+        path = self._path
+        seg = np.hypot(*np.diff(path[i:, :2], axis=0).T)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        j = min(i + int(np.searchsorted(cum, distance_m)), path.shape[0] - 1)
+        return path[j, :2]
 
     def _approach(self, pose: Pose2D, v_now: float, w_now: float, costmap: Costmap,
                   d_goal: float) -> ControlCommand | None:
@@ -219,6 +304,26 @@ class DWAController:
             return None
         return ControlCommand(v, w, ControlStatus.DRIVING, d_goal)
 
+    @staticmethod
+    def _admissible(pose: Pose2D, traj: NDArray[np.float64], costs: NDArray[np.int16],
+                    costmap: Costmap) -> NDArray[np.bool_]:
+        """Trajectories that keep out of inscribed cells.
+
+        When the robot already stands in one (the estimate drifted within the inscribed
+        radius of an obstacle, still short of touching it), a trajectory is also admissible
+        if it never comes closer to any obstacle than the robot is now and touches no
+        lethal cell: it can drive out instead of freezing where every roll-out starts in
+        collision.
+        """
+        valid = (costs < INSCRIBED).all(axis=1)
+        here = costmap.cost_at(pose.x_m, pose.y_m)
+        if here < INSCRIBED or here == NO_INFORMATION:
+            return valid
+        now = float(costmap.clearances_at(np.array([pose.x_m]), np.array([pose.y_m]))[0])
+        clear = costmap.clearances_at(traj[..., 0], traj[..., 1])
+        escape = (clear.min(axis=1) >= now - 1e-6) & (clear.min(axis=1) > 0) & (costs < LETHAL_COST).all(axis=1)
+        return valid | escape
+
     def _turn_rate(self, err: float, w_now: float) -> float:
         p = self.params
         # turn no faster than lets it stop on the target heading
@@ -227,12 +332,29 @@ class DWAController:
         step = p.acc_w_radps2 * p.control_period_s
         return float(np.clip(target, w_now - step, w_now + step))
 
-    def _local_goal(self, i: int) -> NDArray[np.float64]:
+    def _local_goal(self, i: int, pose: Pose2D | None = None, costmap: Costmap | None = None) -> NDArray[np.float64]:
+        """The path point ``lookahead_m`` ahead of path index ``i``; with ``clear_line_lookahead`` the
+        farthest point up to there that the straight line from the robot reaches without
+        touching an inscribed cell (so the goal term does not pull the robot across a corner)."""
         path = self._path
         seg = np.hypot(*np.diff(path[i:, :2], axis=0).T)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
-        j = i + int(np.searchsorted(cum, self.params.lookahead_m))
-        return path[min(j, path.shape[0] - 1), :2]
+        j = min(i + int(np.searchsorted(cum, self.params.lookahead_m)), path.shape[0] - 1)
+        if pose is None or costmap is None or not self.params.clear_line_lookahead or j <= i:
+            return path[j, :2]
+        cand = np.arange(j, i, -max(1, (j - i) // 12))  # farthest first
+        n = 24
+        t = np.linspace(0.0, 1.0, n)[None, :]
+        xs = pose.x_m + (path[cand, 0][:, None] - pose.x_m) * t
+        ys = pose.y_m + (path[cand, 1][:, None] - pose.y_m) * t
+        start_clear = float(costmap.clearances_at(np.array([pose.x_m]), np.array([pose.y_m]))[0])
+        clear = costmap.clearances_at(xs, ys)
+        need = min(costmap.params.inscribed_radius_m, start_clear - 1e-6)
+        ok = (clear > need).all(axis=1)
+        k = int(np.argmax(ok)) if ok.any() else len(cand) - 1
+        # never nearer than min_lookahead_m along the path, so the goal term keeps pulling forward
+        j_min = min(i + int(np.searchsorted(cum, self.params.min_lookahead_m)), path.shape[0] - 1)
+        return path[max(int(cand[k]), j_min), :2]
 
     def _sample(self, pose: Pose2D, v_now: float, w_now: float, costmap: Costmap, local: NDArray[np.float64],
                 i: int, d_goal: float) -> ControlCommand:
@@ -251,7 +373,7 @@ class DWAController:
         costs = costmap.costs_at(traj[..., 0], traj[..., 1]).astype(np.int16)
         unknown = costs == NO_INFORMATION
         costs = np.where(unknown, 128, costs)
-        valid = (costs < INSCRIBED).all(axis=1)
+        valid = self._admissible(pose, traj, costs, costmap)
         # a trajectory that stops short of an obstacle is still fine if it can brake in time:
         # DWA's admissible velocities (v <= sqrt(2 * d * acc)) are enforced by the roll-out check
         if not valid.any():

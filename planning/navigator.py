@@ -68,13 +68,14 @@ class NavFailure(enum.Enum):
 class NavGoal:
     """Where to go: a pose, or a point to approach (it may lie inside an object).
 
-    With ``target_xy`` the goal is the nearest reachable free pose within
-    ``approach_radius_m`` of the point, facing it (the "go to the fridge" goal).
+    With ``target_xy`` the goal is a reachable free pose within ``approach_radius_m``
+    of the point that sees it, facing it (the "go to the fridge" goal; see
+    :meth:`planning.astar.GlobalPlanner.plan`).
     """
 
     pose: Pose2D | None = None
     target_xy: tuple[float, float] | None = None
-    approach_radius_m: float = 1.0
+    approach_radius_m: float = 2.0
 
     def __post_init__(self) -> None:
         if (self.pose is None) == (self.target_xy is None):
@@ -127,7 +128,9 @@ class NavigatorParams(BaseModel):
     blocked_lookahead_m: float = Field(2.5, gt=0.0, description="replan at once if the path is blocked this far ahead")
     controller_patience_s: float = Field(3.0, gt=0.0, description="fail after this long without a safe trajectory")
     goal_timeout_s: float = Field(0.0, ge=0.0, description="0 = no limit")
-    approach_radius_m: float = Field(1.0, ge=0.0, description="for start((x, y)) goals")
+    approach_radius_m: float = Field(2.0, ge=0.0,
+                                     description="for start((x, y)) goals: how far from the point the pose may be "
+                                                 "(an object on a bed is more than 1 m from the floor beside it)")
     depth_update_hz: float = Field(5.0, gt=0.0, description="depth frames folded into the costmap/localizer")
     read_camera: bool = Field(True, description="call robot.rgbd() each poll (else feed frames with observe_frame)")
     odom_in_map: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="fixed map->odom without localizer")
@@ -242,6 +245,16 @@ class Navigator:
     def pose(self) -> Pose2D:
         """The robot's pose in ``map`` now."""
         return self.T_map_odom().compose(self.robot.odometry().pose)
+
+    def path_length_m(self, target_xy: tuple[float, float]) -> float | None:
+        """Length of the path from the robot to the approach pose of ``target_xy`` now, None if unreachable.
+
+        The same goal selection as :meth:`start` with that point (for choosing the nearest of
+        several objects of one label).
+        """
+        result = self.planner.plan(self.costmap, self.pose(), target_xy=(float(target_xy[0]), float(target_xy[1])),
+                                   tolerance_m=self.params.approach_radius_m)
+        return result.length_m if result.ok else None
 
     def is_stuck(self) -> bool:
         """True when the last goal failed because the robot made no progress (or oscillated)."""
