@@ -51,16 +51,31 @@ def _annotations(result: Any, frame: Any) -> Any:
 
 
 class LookUpObject(Skill):
-    """Search D for ``target_label``: SUCCESS with ``object_xy``, FAILURE when it is not in the map."""
+    """Search D for ``target_label``: SUCCESS with ``object_xy``, FAILURE when it is not in the map.
+
+    With several entries of the label (three potted plants), ``nearest`` takes the one with
+    the shortest path from the robot (the navigator's planner, with the goal selection it
+    will drive to), skipping unreachable ones; otherwise the most confident one.
+    """
 
     type_name = "look_up_object"
+
+    class Params(SkillParams):
+        nearest: bool = Field(True, description="of several entries of the label, the nearest reachable one")
+
+    params: Params
     READS = {"target_label": str}
     WRITES = {"object_xy": list, "object_found": bool}
 
     def update(self) -> Status:
         label = self.read("target_label")
         services = self.require_services()
-        entry = services.get("semantic_map").query(label) if label else None
+        table = services.get("semantic_map")
+        entry = None
+        if label:
+            entry = table.query(label)
+            if entry is not None and self.params.nearest and len(table.entries(label)) > 1:
+                entry = table.query(label, path_length_m=services.get("navigator").path_length_m) or entry
         self.write("object_found", entry is not None)
         if entry is None:
             self.write("object_xy", None)
