@@ -9,8 +9,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["rays", "depth_noise", "standard_normal", "block_flags", "level_corners", "scatter_corners", "spread_kept",
-           "gather", "shade_blocks", "add_grain"]
+__all__ = ["rays", "depth_noise", "standard_normal", "project_vertices", "block_flags", "level_corners",
+           "scatter_corners", "spread_kept", "gather", "shade_blocks", "add_grain"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -138,8 +138,8 @@ def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dr
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def block_flags(c_gid, c_prim, c_t, q, nbx, nby, invalid_id, verts, edges, geom_verts, geom_edges, geom_box,
-                offsets, tri_patch, R, origin, fx, fy, cx, cy, step, z_near, flags):  # pragma: no cover (compiled)
+def block_flags(c_gid, c_prim, c_t, q, group, nbx, nby, invalid_id, cam, code, edges, geom_edges, geom_seen,
+                offsets, tri_patch, fx, fy, cx, cy, step, z_near, flags):  # pragma: no cover (compiled)
     """flags[by, bx] = 0 where every pixel of the block must see what its four corner rays hit, else 1
     (blocks that come in as 2 were kept at a coarser level and stay 0).
 
@@ -148,9 +148,9 @@ def block_flags(c_gid, c_prim, c_t, q, nbx, nby, invalid_id, verts, edges, geom_
     then no other surface can show inside it (a patch that covers part of the block has an
     edge in it; one that covers all of it lies behind the hit at the four corners and so,
     both being planes, everywhere in the block). Patches and watched edges: see
-    :func:`sim.render.edges_and_patches`. Geometries whose bounding box is outside the view,
-    and edges outside it, are skipped. The corners are ``c_*[by * q, bx * q]`` of grids of
-    the finest level.
+    :func:`sim.render.edges_and_patches`. The corners are ``c_*[by * q, bx * q]`` of grids of
+    the finest level; ``cam``, ``code``, ``geom_seen``: see :func:`project_vertices`. An edge
+    behind every corner hit of the ``group`` x ``group`` block cells it spans is skipped.
     """
     bmax = np.empty((nby, nbx), np.float64)
     for by in range(nby):
@@ -173,10 +173,26 @@ def block_flags(c_gid, c_prim, c_t, q, nbx, nby, invalid_id, verts, edges, geom_
     r = step / 4.0 + 0.5  # a segment point lies within step/4 of a sample; +0.5 px margin
     lo_u, lo_v = -r, -r
     hi_u, hi_v = nbx * step + r, nby * step + r
-    cam = np.empty((verts.shape[0], 3), np.float64)
-    code = np.zeros(verts.shape[0], np.uint8)
-    box = np.empty(3, np.float64)
+    ncy, ncx = -(-nby // group), -(-nbx // group)
+    cell = np.full((ncy, ncx), -np.inf)  # the farthest corner hit of the blocks to test in each cell
+    for by in range(nby):
+        for bx in range(nbx):
+            if flags[by, bx] == 0:
+                cell[by // group, bx // group] = max(cell[by // group, bx // group], bmax[by, bx])
     for gi in range(geom_edges.shape[0] - 1):
+        if geom_seen[gi]:
+            _flag_edges(edges, geom_edges[gi], geom_edges[gi + 1], cam, code, bmax, cell, group, nbx, nby, fx, fy,
+                        cx, cy, step, z_near, r, lo_u, hi_u, lo_v, hi_v, flags)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def project_vertices(verts, geom_verts, geom_box, R, origin, fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near, cam,
+                     code, geom_seen):  # pragma: no cover (compiled)
+    """Once per frame: vertices in the camera frame (``cam``) and their view-frustum outcodes
+    (``code``, the image widened to [lo, hi]) for every geometry whose bounding box is in view
+    (``geom_seen``); the others are left alone."""
+    box = np.empty(3, np.float64)
+    for gi in range(geom_verts.shape[0] - 1):
         all_out = np.uint8(31)
         for corner in range(8):  # the bounding box against the view frustum (planes through the eye, near)
             for c in range(3):
@@ -185,6 +201,7 @@ def block_flags(c_gid, c_prim, c_t, q, nbx, nby, invalid_id, verts, edges, geom_
             y = R[0, 1] * box[0] + R[1, 1] * box[1] + R[2, 1] * box[2]
             z = R[0, 2] * box[0] + R[1, 2] * box[1] + R[2, 2] * box[2]
             all_out &= _outcode(x, y, z, fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near)
+        geom_seen[gi] = all_out == 0
         if all_out != 0:
             continue
         for k in range(geom_verts[gi], geom_verts[gi + 1]):  # map -> camera: R^T (p - origin)
@@ -192,8 +209,6 @@ def block_flags(c_gid, c_prim, c_t, q, nbx, nby, invalid_id, verts, edges, geom_
             for c in range(3):
                 cam[k, c] = R[0, c] * px + R[1, c] * py + R[2, c] * pz
             code[k] = _outcode(cam[k, 0], cam[k, 1], cam[k, 2], fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near)
-        _flag_edges(edges, geom_edges[gi], geom_edges[gi + 1], cam, code, bmax, nbx, nby, fx, fy, cx, cy, step,
-                    z_near, r, lo_u, hi_u, lo_v, hi_v, flags)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -270,8 +285,8 @@ def _outcode(x, y, z, fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near):  # pragma
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, nbx, nby, fx, fy, cx, cy, step, z_near, r, lo_u, hi_u, lo_v,
-                hi_v, flags):  # pragma: no cover (compiled)
+def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, cell, group, nbx, nby, fx, fy, cx, cy, step, z_near, r, lo_u,
+                hi_u, lo_v, hi_v, flags):  # pragma: no cover (compiled)
     """Flag the blocks that edges ``e_lo:e_hi`` pass through in front of the blocks' corner hits."""
     half = step / 2.0
     for e in range(e_lo, e_hi):
@@ -302,6 +317,20 @@ def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, nbx, nby, fx, fy, cx, cy, st
             else:
                 t1 = min(t1, qq / pp)
         if not ok or t0 > t1:
+            continue
+        # behind every corner hit of the cells the clipped segment spans: it cannot hide anything
+        cell_px = group * step
+        u0, u1 = ua + du * t0, ua + du * t1
+        v0, v1 = va + dv * t0, va + dv * t1
+        cx0 = max(int(np.floor((min(u0, u1) - r) / cell_px)), 0)
+        cx1 = min(int(np.floor((max(u0, u1) + r) / cell_px)), cell.shape[1] - 1)
+        cy0 = max(int(np.floor((min(v0, v1) - r) / cell_px)), 0)
+        cy1 = min(int(np.floor((max(v0, v1) + r) / cell_px)), cell.shape[0] - 1)
+        far = -np.inf
+        for yy in range(cy0, cy1 + 1):
+            for xx in range(cx0, cx1 + 1):
+                far = max(far, cell[yy, xx])
+        if min(za, zb) > far * (1.0 + 1e-5) + 1e-6:
             continue
         length = np.hypot(du, dv) * (t1 - t0)
         ns = int(length / half) + 1

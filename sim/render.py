@@ -192,6 +192,12 @@ class Renderer:
         ys = np.empty(len(rays), np.int64)
         xs = np.empty(len(rays), np.int64)
         fx, fy, cx, cy = float(k.fx), float(k.fy), float(k.cx), float(k.cy)
+        cam = np.empty((len(self._verts), 3), np.float64)  # vertices in view, in the camera frame
+        code = np.empty(len(self._verts), np.uint8)
+        seen = np.empty(len(self._geom_box), np.bool_)
+        r = q_top * s / 4.0 + 0.5  # the widest margin of the levels below
+        kern.project_vertices(self._verts, self._geom_verts, self._geom_box, R, origin, fx, fy, cx, cy, -r,
+                              nbx * s + r, -r, nby * s + r, _Z_NEAR_M, cam, code, seen)
         parent = np.zeros((0, 0), np.uint8)
         n_cast = 0
         for level in range(_COARSE_LEVELS, -1, -1):
@@ -203,9 +209,9 @@ class Renderer:
                 kern.scatter_corners(ys[:m], xs[:m], res["geometry_ids"].numpy(), res["primitive_ids"].numpy(),
                                      res["t_hit"].numpy(), res["primitive_normals"].numpy(), gid, prim, t_hit, normal)
                 n_cast += m
-            kern.block_flags(gid, prim, t_hit, q, flags.shape[1], flags.shape[0], invalid, self._verts, self._edges,
-                             self._geom_verts, self._geom_edges, self._geom_box, self._offsets, self._tri_patch, R,
-                             origin, fx, fy, cx, cy, float(q * s), _Z_NEAR_M, flags)
+            kern.block_flags(gid, prim, t_hit, q, q_top // q, flags.shape[1], flags.shape[0], invalid, cam, code,
+                             self._edges, self._geom_edges, seen, self._offsets, self._tri_patch, fx, fy, cx, cy,
+                             float(q * s), _Z_NEAR_M, flags)
             if q > 1:
                 kern.spread_kept(flags, q, gid, prim, normal)
             parent = flags
