@@ -51,13 +51,14 @@ def evaluate(*, world: str, trials: int, seed: int, out: Path, workers: int = 1,
     console = console or Console(stderr=True)
     cache = cache or WorldCache()
     w, space = cache.world(world)
-    tour = runtime.ensure_mapping_tour(world, maps, console=console)
     source = "mapping tour"
-    if oracle_map:
-        tour = write_oracle_maps(w, tour, out / "oracle-maps")
+    if oracle_map:  # no tour needed: M is the world's exported map, D the ground truth
+        tour = write_oracle_maps(w, runtime.maps_for(w, maps), out / "oracle-maps")
         maps, source = str(tour.directory), ORACLE_LABEL
         console.print(f"[bold yellow]{ORACLE_LABEL}[/]: table D is the world's ground-truth objects "
                       f"({tour.objects_path}); this measures navigation alone, not the method")
+    else:
+        tour = runtime.ensure_mapping_tour(world, maps, console=console)
     config = TrialConfig(world=world, seed=seed, success_radius_m=success_radius_m, max_duration_s=max_duration_s,
                          maps_dir=maps, semantic_map=source)
     console.print(f"world '{w.name}': map {tour.grid_path}, objects {tour.objects_path}")

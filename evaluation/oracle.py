@@ -8,8 +8,9 @@ the commander speaks, Whisper transcribes, the classifier picks the label, ``re_
 still runs perception while driving and folds it into (the in-memory copy of) D.
 
 The oracle maps folder holds a copy of the navigation map M of the world's mapping tour
-(the same file the method navigates on) and ``<world>.objects.json`` with one entry per
-ground-truth object (its bounding-box centre), written in D's own file format.
+(the same file the method navigates on; exported from the world the same way when no
+tour was run) and ``<world>.objects.json`` with one entry per ground-truth object (its
+bounding-box centre), written in D's own file format.
 """
 
 from __future__ import annotations
@@ -57,17 +58,22 @@ def write_oracle_maps(world: Any, tour: Any, directory: str | Path) -> Any:
 
     Args:
         world: a loaded ``sim.world.World``.
-        tour: the world's :class:`skills.runtime.MapFiles` (its mapping tour).
+        tour: the world's :class:`skills.runtime.MapFiles` (where its mapping tour is or
+            would be). When the tour has not been run, M is exported from the world as the
+            tour would (:func:`skills.runtime.export_world_map`): the oracle needs no tour.
         directory: the folder to write (created).
 
     Returns:
         the :class:`skills.runtime.MapFiles` of the oracle folder (same world key as ``tour``).
     """
-    from skills.runtime import MapFiles
+    from skills.runtime import MapFiles, export_world_map
 
     out = MapFiles(Path(directory), tour.world)
     out.directory.mkdir(parents=True, exist_ok=True)
-    save_map_yaml(load_map_yaml(tour.grid_path), out.grid_path)
+    if tour.grid_path.is_file():
+        save_map_yaml(load_map_yaml(tour.grid_path), out.grid_path)
+    else:
+        export_world_map(world, out)
     table = oracle_semantic_map(world)
     table.save(out.objects_path)
     log.info("%s: wrote %d ground-truth objects of '%s' to %s", ORACLE_LABEL, len(table), world.name,

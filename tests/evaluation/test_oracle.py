@@ -42,6 +42,11 @@ def test_oracle_maps_folder_keeps_the_tours_map_and_writes_d(tmp_path: Path):
     np.testing.assert_array_equal(load_map_yaml(out.grid_path).data, load_map_yaml(tour.grid_path).data)
     loaded = SemanticMap.load(out.objects_path)
     assert sorted(e.label for e in loaded.entries()) == sorted(e.label for e in oracle_semantic_map(world).entries())
+    # a world never toured: M is exported from the world, as the tour would have done
+    untoured = runtime.MapFiles(tmp_path / "no-tour", tour.world)
+    out2 = write_oracle_maps(world, untoured, tmp_path / "oracle2")
+    assert not untoured.exist() and out2.exist()
+    np.testing.assert_array_equal(load_map_yaml(out2.grid_path).data, load_map_yaml(tour.grid_path).data)
 
 
 def _record(source: str) -> TrialRecord:
