@@ -50,6 +50,7 @@ def _configure_detector(p: argparse.ArgumentParser) -> None:
         "--out", type=Path, default=_WEIGHTS / "detector.pt", help="weights file (an .onnx is written beside it)"
     )
     p.add_argument("--init", type=Path, default=None, help="continue from these weights instead of from scratch")
+    p.add_argument("--lr", type=float, default=3e-3, help="peak learning rate of the cosine schedule (default 3e-3)")
 
 
 def _configure_pointnet(p: argparse.ArgumentParser) -> None:
@@ -103,6 +104,7 @@ def _train(args: argparse.Namespace, what: str, trainer: Any) -> Any:
             args.seed,
             init=args.init,
             progress=lambda s, f, m: bar.update(task, completed=f, msg=f"step {s} {m}"),
+            **({"lr": args.lr} if getattr(args, "lr", None) is not None else {}),
         )
 
 
