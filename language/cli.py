@@ -172,8 +172,8 @@ def _configure_speech_data(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="where to write the transcripts (default: the committed language/data/spoken_commands.jsonl)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--per-class", type=int, default=30, help="spoken training commands per COCO class")
-    p.add_argument("--negatives", type=int, default=300, help="spoken training commands naming no object")
+    p.add_argument("--per-class", type=int, default=25, help="spoken training commands per COCO class")
+    p.add_argument("--negatives", type=int, default=250, help="spoken training commands naming no object")
     p.add_argument("--threads", type=int, default=2, help="whisper CPU threads")
 
 
@@ -219,6 +219,9 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speech", type=int, default=0, metavar="N",
                    help="also synthesize N commands with espeak-ng and run them through whisper")
     p.add_argument("--beam-size", type=int, default=5, help="whisper beam size for --speech (1: greedy)")
+    p.add_argument("--window", choices=("speech", "full"), default="speech",
+                   help="whisper window for --speech: the speech only (default) or faster-whisper's 30 s")
+    p.add_argument("--stt-threads", type=int, default=1, help="whisper CPU threads for --speech")
     p.add_argument("--json", type=Path, default=None, help="also write all figures to this JSON file")
 
 
@@ -276,7 +279,8 @@ def _run_eval(args: argparse.Namespace) -> int:
         pool = clean + huric
         pick = rng.choice(len(pool), size=min(args.speech, len(pool)), replace=False)
         examples = [pool[int(i)] for i in pick]
-        stt = create_stt("whisper", beam_size=args.beam_size)
+        stt = create_stt("whisper", beam_size=args.beam_size, window=args.window,
+                         cpu_threads=max(1, args.stt_threads))
         tts = TextToSpeech(speak_aloud=False)
         with Progress(console=console) as bar:
             task = bar.add_task("synthesize, recognise, classify", total=len(examples))
@@ -286,6 +290,8 @@ def _run_eval(args: argparse.Namespace) -> int:
                       f"{100 * report.wer:.1f} %, STT real-time factor {report.real_time_factor:.2f}",
                       {"whisper + classifier": report.scores})
         figures["speech"] = report.as_dict()
+        by_voice = figures["speech"]["label_accuracy_by_voice"]  # type: ignore[index]
+        console.print("label accuracy by voice: " + ", ".join(f"{v} {100 * a:.0f} %" for v, a in by_voice.items()))
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2))
         console.print(f"wrote {args.json}")

@@ -76,24 +76,27 @@ def make_spoken_set(
     stt: SpeechToText,
     tts: TextToSpeech,
     seed: int = 0,
-    per_class: int = 30,
-    negatives: int = 300,
+    per_class: int = 25,
+    negatives: int = 250,
     *,
     voices: Sequence[str] = TRAINING_VOICES,
     rates_wpm: tuple[int, int] = (120, 200),
     pitches: tuple[int, int] = (30, 70),
+    limit: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[SpokenCommand]:
     """Speak ``per_class`` training commands per COCO class and ``negatives`` without an object.
 
     The commands have no simulated typos (the recogniser makes the real errors). Voice,
     rate and pitch of every command are drawn before any audio is made, so the same seed
-    gives the same list whatever the engine.
+    gives the same list whatever the engine; ``limit`` speaks only the first commands of it.
     """
     rng = np.random.default_rng(seed + _SEED_OFFSET)
     examples = generate(TRAIN_TEMPLATES, TRAIN_NEGATIVES, per_class, negatives, rng, speech_noise=0.0)
     plan = [(voices[int(rng.integers(len(voices)))], int(rng.integers(rates_wpm[0], rates_wpm[1] + 1)),
              int(rng.integers(pitches[0], pitches[1] + 1))) for _ in examples]
+    if limit is not None:
+        examples, plan = examples[:limit], plan[:limit]
     out = []
     for i, (ex, (voice, rate, pitch)) in enumerate(zip(examples, plan, strict=True)):
         audio, sr = tts.synthesize(ex.text, voice=voice, rate_wpm=rate, pitch=pitch)
