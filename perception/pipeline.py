@@ -9,6 +9,7 @@ robust centroid of the matched points) and Algorithm 2 (camera -> map with
 from __future__ import annotations
 
 import logging
+import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -23,7 +24,7 @@ from perception.geometry import T_map_camera, camera_to_map
 from perception.pointnet import PointNetSegmenter
 from perception.types import Detection, Observation, Region
 from robot.interface import CameraIntrinsics, RGBDFrame
-from semnav.errors import InputError
+from semnav.errors import InputError, ModelError
 
 __all__ = ["PerceptionParams", "Perception", "FrameResult", "default_weights", "draw", "centre_from_surface"]
 
@@ -115,9 +116,19 @@ class FrameResult:
 
 
 def default_weights() -> tuple[Path, Path]:
-    """Paths of the shipped detector (ONNX) and PointNet weights."""
+    """Paths of the detector (ONNX) and PointNet weights the skills load.
+
+    The shipped ones (``perception/weights``), unless ``$SEMNAV_DETECTOR`` names another
+    detector (ours, or a user's Ultralytics YOLO-seg ``.onnx`` export for a real robot)
+    or ``$SEMNAV_POINTNET`` another PointNet file.
+    """
     root = resources.files("perception") / "weights"
-    return Path(str(root / "detector.onnx")), Path(str(root / "pointnet.pt"))
+    det = os.environ.get("SEMNAV_DETECTOR") or str(root / "detector.onnx")
+    pn = os.environ.get("SEMNAV_POINTNET") or str(root / "pointnet.pt")
+    for what, path in (("SEMNAV_DETECTOR", det), ("SEMNAV_POINTNET", pn)):
+        if not Path(path).is_file():
+            raise ModelError(f"{path}: no such model file ({what} or the shipped weights)")
+    return Path(det), Path(pn)
 
 
 class Perception:

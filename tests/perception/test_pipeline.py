@@ -14,7 +14,7 @@ from perception.geometry import backproject
 from perception.pipeline import Perception, PerceptionParams, default_weights
 from robot.interface import RGBDFrame
 from semnav.coco import COCO_INDEX
-from semnav.errors import InputError
+from semnav.errors import InputError, ModelError
 
 # A fixed scene: the third view of the randomized room of seed 909 (not a training seed), 640x480.
 SCENE_SEED, SCENE_VIEW, SCENE_LABEL = 909, 2, "sports ball"
@@ -68,3 +68,12 @@ def test_mismatched_images_are_rejected(perception: Perception, scene) -> None: 
         perception.process(bad)
     with pytest.raises(ValidationError, match="tau"):
         PerceptionParams(tau=1.5)
+
+
+def test_the_detector_can_be_replaced_through_the_environment(monkeypatch, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    shipped_det, shipped_pn = default_weights()
+    monkeypatch.setenv("SEMNAV_DETECTOR", str(shipped_det))
+    assert default_weights() == (shipped_det, shipped_pn)
+    monkeypatch.setenv("SEMNAV_DETECTOR", str(tmp_path / "missing.onnx"))
+    with pytest.raises(ModelError, match="missing.onnx: no such model file"):
+        default_weights()
