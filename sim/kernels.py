@@ -1,4 +1,4 @@
-"""The numba kernels of the simulated camera: rays, block-adaptive casting, shading, noise.
+"""The numba kernels of the simulated camera: block-adaptive ray casting, shading, noise.
 
 Importing this module imports numba; :mod:`sim.shading` does that lazily and turns a
 missing numba into a clear error. Arrays are flat per pixel (row-major, ``i = v * W + u``).
@@ -9,17 +9,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["rays", "depth_noise", "standard_normal", "project_vertices", "block_flags", "level_corners",
+__all__ = ["depth_noise", "standard_normal", "project_vertices", "block_flags", "level_corners",
            "scatter_corners", "spread_kept", "gather", "shade_blocks", "add_grain"]
 
-
-@numba.njit(cache=True, nogil=True)
-def rays(d_cam, R, origin, out):  # pragma: no cover (compiled)
-    for i in range(d_cam.shape[0]):
-        x, y, z = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]
-        for c in range(3):
-            out[i, c] = origin[c]
-            out[i, 3 + c] = R[c, 0] * x + R[c, 1] * y + R[c, 2] * z
 
 def _ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Marsaglia & Tsang (2000), "The ziggurat method for generating random variables", 128 layers."""

@@ -1,5 +1,5 @@
-"""Access to the numba kernels of the simulated camera (:mod:`sim.kernels`): rays, block-adaptive
-ray casting, texture lookup, Lambert shading, masks and the sensor noise.
+"""Access to the numba kernels of the simulated camera (:mod:`sim.kernels`): block-adaptive ray
+casting, texture lookup, Lambert shading, masks and the sensor noise.
 
 :mod:`sim.kernels` imports numba; this module imports it when the first kernel is asked
 for and turns a missing numba into a clear error.
@@ -13,7 +13,7 @@ from typing import Any
 
 from semnav.errors import MissingDependencyError
 
-__all__ = ["kernels", "rays_kernel", "depth_noise_kernel", "block_kernels", "grain_kernel"]
+__all__ = ["kernels", "depth_noise_kernel", "grain_kernel"]
 
 
 def kernels() -> ModuleType:
@@ -32,20 +32,9 @@ def _kernels() -> ModuleType:
     return kernels
 
 
-def rays_kernel() -> Any:
-    """The compiled kernel that turns camera directions into (origin, direction) rays in ``map``."""
-    return _kernels().rays
-
-
 def depth_noise_kernel() -> Any:
     """The compiled D435 depth-noise kernel (see :func:`sim.camera.apply_depth_noise`)."""
     return _kernels().depth_noise
-
-
-def block_kernels() -> tuple[Any, Any, Any]:
-    """``(block_flags, gather, shade_blocks)``: block-adaptive ray casting and shading."""
-    k = _kernels()
-    return k.block_flags, k.gather, k.shade_blocks
 
 
 def grain_kernel() -> Any:

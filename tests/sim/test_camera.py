@@ -87,9 +87,9 @@ def test_masks_name_the_objects():
 def test_the_per_pixel_normals_are_standard_normal():
     from scipy import stats
 
-    from sim.shading import _kernels
+    from sim.shading import kernels as compiled
 
-    kernels = _kernels()
+    kernels = compiled()
     x = np.empty(400_000, np.float32)
     kernels.standard_normal(np.uint64(7), x)
     assert abs(x.mean()) < 0.01 and x.std() == pytest.approx(1.0, abs=0.01)
