@@ -5,7 +5,8 @@ scene assembled in code), so training code can render arbitrary scenes from arbi
 camera poses. Colour is the material's albedo (texture looked up with the hit's UV, or the
 base colour) lit by an ambient term, a directional "sun" and a headlight at the camera
 (Lambert). Depth is the exact z distance in the optical frame; noise is added by
-:func:`sim.camera.apply_depth_noise`.
+:func:`sim.camera.apply_depth_noise`. Rays are cast where they are needed only: see the
+``block_px`` argument of :class:`Renderer` (the image is the one a ray per pixel gives).
 """
 
 from __future__ import annotations
@@ -75,11 +76,14 @@ class Renderer:
         geometries: meshes in ``map`` with their instance ids (only ``visual`` ones are drawn).
         class_of_instance: COCO class id of each instance id (instance 0 is background).
         nthreads: ray-casting threads (1 keeps the simulator on one core; 0 = all).
-        block_px: block-adaptive ray casting: one ray per ``block_px`` x ``block_px`` block
-            corner, then every pixel of the blocks whose corners disagree or that a triangle edge
-            in front crosses; the other blocks are intersected in closed form with the one
-            triangle their corners hit. The image is the same as casting every pixel (up to
-            float rounding, see ``tests/sim/test_render.py``); 1 casts every pixel.
+        block_px: block-adaptive ray casting. Rays go through the corners of blocks 4 x
+            ``block_px`` wide (16 px by default), then of the 2 x and 1 x ``block_px`` blocks
+            inside the flagged ones; a block is
+            flagged where its corners hit different planar patches or a triangle edge in front
+            of them crosses it, and only the pixels of flagged ``block_px`` blocks get a ray of
+            their own; every other pixel is intersected in closed form with its block's plane.
+            The image is the one a ray per pixel gives (up to float rounding, see
+            ``tests/sim/test_render.py`` and docs/sim.md); ``block_px=1`` casts every pixel.
     """
 
     def __init__(self, geometries: Sequence[Geometry], class_of_instance: dict[int, int] | None = None,
@@ -165,8 +169,7 @@ class Renderer:
             self._ray_cache[k] = (d.astype(np.float32), (1.0 / np.linalg.norm(d, axis=1)).astype(np.float32))
         return self._ray_cache[k]
 
-    def _corners_coarse_to_fine(self, k: CameraIntrinsics, R32: NDArray[np.float32], o32: NDArray[np.float32],
-                                R: NDArray[np.float64], origin: NDArray[np.float64],
+    def _corners_coarse_to_fine(self, k: CameraIntrinsics, R: NDArray[np.float64], origin: NDArray[np.float64],
                                 invalid: np.uint32) -> tuple[NDArray[Any], ...]:
         """Block flags and corner hits on the grid of ``block_px`` blocks, found coarse to fine.
 
@@ -263,7 +266,7 @@ class Renderer:
             c_gid = c_prim = np.zeros(0, np.uint32)
             c_normal = np.zeros((0, 3), np.float32)
         else:
-            flags, c_gid, c_prim, c_normal, nc = self._corners_coarse_to_fine(k, R32, o32, R, origin, invalid)
+            flags, c_gid, c_prim, c_normal, nc = self._corners_coarse_to_fine(k, R, origin, invalid)
             nby, nbx = flags.shape
         idx = np.empty(n, np.int64)
         rays = np.empty((n, 6), np.float32)
