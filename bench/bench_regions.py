@@ -5,11 +5,12 @@ the two imported AWS worlds and the built-in apartment, every COCO-class object 
 least 1500 visible pixels is compared with the regions :class:`PointNetSegmenter` returns
 (at the pipeline's working resolution, 320x240, as ``Perception.process`` runs it):
 
-* best IoU: the IoU of the object's ground-truth mask with its best region. This is what
-  fusion reaches with a perfect detector mask (the ceiling of Alg. 1 with these regions);
+* best IoU: the IoU of the object's ground-truth mask with its best region (what the
+  paper's Alg. 1, one region per mask, reaches with a perfect detector mask);
 * > tau: the fraction of objects whose best region has IoU > 0.8 (the paper's tau);
-* union > tau: the same when the regions lying >= 80 % inside the object are joined
-  (what a fusion that joins the pieces inside a detector mask would reach);
+* fused > tau: the same after ``perception.fusion.join_regions`` (the best region joined
+  with the regions lying >= 80 % inside the mask, as ``fuse`` does by default): what fusion
+  reaches with a perfect detector mask;
 * depth ceiling: IoU of the mask with its own pixels that have a depth measurement
   (what a region made only of measured pixels could reach);
 * why the others fail: merged (the best region spills > 25 % of its pixels outside the
@@ -41,6 +42,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 CLEAR_GT_PIXELS = 1500  # at 640x480
 TAU = 0.8
+JOIN_INSIDE = 0.8  # perception.fusion.fuse's default
 ORACLE_GRID: tuple[int, int] | None = None  # --oracle-grid W H
 
 
@@ -87,8 +89,8 @@ def segment(seg, color, depth, K, T_base_camera, inst, outline: str):  # type: i
     """Regions of one frame by the method named ``outline``.
 
     ``grid`` / ``depth`` pick the outline (:func:`perception.pointnet.regions_from_labels`);
-    a ``+nojumps`` suffix does not cut grid components at depth jumps, ``+nomerge`` keeps
-    touching parts apart (both are on in ``PointNetSegmenter.segment``); an ``oracle-`` prefix takes the point labels from the ground
+    a ``+nojumps`` suffix does not cut grid components at depth jumps, ``+merge`` joins
+    touching parts (``merge_parts``; ``PointNetSegmenter.segment`` cuts at jumps, does not merge); an ``oracle-`` prefix takes the point labels from the ground
     truth in place of PointNet's (what the region extraction reaches with a perfect network).
     """
     from perception.pointnet import regions_from_labels, sample_cloud
@@ -106,13 +108,13 @@ def segment(seg, color, depth, K, T_base_camera, inst, outline: str):  # type: i
     else:
         lab, pobj = seg.predict(s)
     return regions_from_labels(lab, pobj, s, depth, outline=method, color=color,
-                               cut_jumps="nojumps" not in opts, merge_parts="nomerge" not in opts)
+                               cut_jumps="nojumps" not in opts, merge_parts="merge" in opts)
 
 
 def evaluate(seg, views, outline: str) -> dict[str, float]:  # type: ignore[no-untyped-def]
     from bench_perception import gt_instances  # type: ignore[import-not-found]
 
-    from perception.fusion import iou_matrix, mask_iou
+    from perception.fusion import iou_matrix, join_regions
 
     best, union, ceil, why = [], [], [], {"merged": 0, "split": 0, "none": 0}
     n_regions, pure, t_seg = 0, 0, 0.0
@@ -134,8 +136,7 @@ def evaluate(seg, views, outline: str) -> dict[str, float]:  # type: ignore[no-u
                 continue
             j = int(np.argmax(M[k]))
             best.append(float(M[k, j]))
-            inside = [r for r in rm if np.count_nonzero(r & m) >= 0.8 * np.count_nonzero(r)]
-            union.append(max(float(M[k, j]), mask_iou(m, np.logical_or.reduce(inside)) if inside else 0.0))
+            union.append(float(join_regions([m], rm, M[k : k + 1], JOIN_INSIDE)[0][0, j]))
             ceil.append(np.count_nonzero(m & (depth > 0)) / max(np.count_nonzero(m), 1))
             if M[k, j] > TAU:
                 continue
@@ -221,7 +222,7 @@ def main() -> None:
         methods.append((m, outline, PointNetSegmenter.load(Path(w) if w else wpath)))
     args.png.mkdir(parents=True, exist_ok=True)
     t = Table(
-        "world", "outline", "objects", "mean best IoU", "IoU > 0.8", "union > 0.8", "depth ceiling", "ceiling > 0.8",
+        "world", "outline", "objects", "mean best IoU", "IoU > 0.8", "fused > 0.8", "depth ceiling", "ceiling > 0.8",
         "merged", "split/short", "none", "pure regions", "ms/frame",
         title="PointNet regions vs ground truth (COCO objects >= 1500 px, 320x240 working resolution)",
     )

@@ -271,7 +271,7 @@ def regions_from_labels(
     outline: str = "depth",
     color: NDArray[np.uint8] | None = None,
     cut_jumps: bool = True,
-    merge_parts: bool = True,
+    merge_parts: bool = False,
 ) -> list[Region]:
     """Turn per-point labels into object regions projected to full-resolution image masks.
 
@@ -283,7 +283,11 @@ def regions_from_labels(
       background points seed "background"; :func:`propagate_labels` grows the seeds over
       the full-resolution depth image, stopping at depth jumps. PointNet decides what is
       object, background or boundary; the depth image gives the exact outline, and missing
-      depth pixels at the edges are filled from their neighbours.
+      depth pixels at the edges are filled from their neighbours. With ``merge_parts``,
+      components that then touch along a smooth surface away from boundary points are
+      joined (:func:`merge_touching`): right for thin parts the grid misses when the point
+      labels are right, but with the shipped network's labels it joins objects with
+      walls, so it is off by default (fusion joins the pieces inside a detector mask instead).
     * ``"grid"``: each pixel takes the label of the one of its four surrounding grid points
       whose depth is closest to its own, if within ``rel_jump`` (outlines follow the grid).
     """

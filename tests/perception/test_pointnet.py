@@ -162,9 +162,9 @@ def test_thin_parts_the_grid_misses_are_joined_into_one_region() -> None:
     stool[80:190, 209:212] = True
     stool[190:200, 100:220] = True
     depth[stool] = 2.0
-    joined = oracle_regions(stool.astype(np.int32), depth)
+    joined = oracle_regions(stool.astype(np.int32), depth, merge_parts=True)
     assert len(joined) == 1 and mask_iou(joined[0].mask, stool) > 0.9
-    apart = oracle_regions(stool.astype(np.int32), depth, merge_parts=False)
+    apart = oracle_regions(stool.astype(np.int32), depth)  # the default keeps them apart
     assert len(apart) == 2
 
 
