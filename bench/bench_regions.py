@@ -18,9 +18,10 @@ least 1500 visible pixels is compared with the regions :class:`PointNetSegmenter
   covers < 80 % of it), none (no region overlaps the object).
 
 With ``--outlines oracle-grid oracle-depth`` the point labels come from the ground truth
-(what the region extraction reaches with a perfect PointNet). The outlines compared are ``grid`` (grid labels upsampled by nearest-depth of the four
-surrounding grid points, the former method) and ``depth`` (grid labels seed a geodesic
-label propagation over the full-resolution depth image, :func:`perception.pointnet.regions_from_labels`).
+(what the region extraction reaches with a perfect PointNet). The outlines compared are
+``grid`` (grid labels upsampled by nearest-depth of the four surrounding grid points, the
+former method) and ``depth`` (grid labels seed a geodesic label propagation over the
+full-resolution depth image, :func:`perception.pointnet.regions_from_labels`).
 
 Run: OMP_NUM_THREADS=1 nice .venv/bin/python bench/bench_regions.py [--views 30] [--weights W]
          [--outlines grid@OLD_WEIGHTS depth] [--png out/perception]
@@ -48,6 +49,7 @@ ORACLE_GRID: tuple[int, int] | None = None  # --oracle-grid W H
 
 def world_by_name(name: str):  # type: ignore[no-untyped-def]
     from bench_perception import load_aws  # type: ignore[import-not-found]
+
     from sim.world import load_world
 
     return load_world(name) if name == "apartment" else load_aws(name)
@@ -55,6 +57,7 @@ def world_by_name(name: str):  # type: ignore[no-untyped-def]
 
 def views_of(world, n: int, rng: np.random.Generator):  # type: ignore[no-untyped-def]
     from bench_perception import free_poses, gt_instances, render_view  # type: ignore[import-not-found]
+
     from sim.camera import CameraConfig
     from sim.render import Renderer
 
@@ -90,8 +93,9 @@ def segment(seg, color, depth, K, T_base_camera, inst, outline: str):  # type: i
 
     ``grid`` / ``depth`` pick the outline (:func:`perception.pointnet.regions_from_labels`);
     a ``+nojumps`` suffix does not cut grid components at depth jumps, ``+merge`` joins
-    touching parts (``merge_parts``; ``PointNetSegmenter.segment`` cuts at jumps, does not merge); an ``oracle-`` prefix takes the point labels from the ground
-    truth in place of PointNet's (what the region extraction reaches with a perfect network).
+    touching parts (``merge_parts``; ``PointNetSegmenter.segment`` cuts at jumps, does not
+    merge); an ``oracle-`` prefix takes the point labels from the ground truth in place of
+    PointNet's (what the region extraction reaches with a perfect network).
     """
     from perception.pointnet import regions_from_labels, sample_cloud
     from perception.train import pointnet_targets
@@ -233,7 +237,8 @@ def main() -> None:
             r = evaluate(seg, views, outline)
             t.add_row(
                 name, label, str(r["objects"]), f"{r['mean_best_iou']:.3f}", f"{r['frac_over_tau']:.3f}",
-                f"{r['frac_union_over_tau']:.3f}", f"{r['depth_ceiling']:.3f}", f"{r['frac_ceiling_over_tau']:.3f}", str(r["fail_merged"]),
+                f"{r['frac_union_over_tau']:.3f}", f"{r['depth_ceiling']:.3f}", f"{r['frac_ceiling_over_tau']:.3f}",
+                str(r["fail_merged"]),
                 str(r["fail_split"]), str(r["fail_none"]), f"{r['pure_regions']:.2f}", f"{r['ms_per_frame']:.0f}",
             )
         import cv2

@@ -333,8 +333,8 @@ def train_pointnet(
     Targets come from :func:`pointnet_targets` (``coco_only``: only COCO-class instances
     are objects; off by default: measured on the AWS worlds, it teaches the network to
     never predict boundaries, as two COCO objects rarely touch). ``lr`` defaults to 3e-3
-    from scratch and 1e-3 when continuing from ``init``. ``cfg`` defaults to :class:`PointNetConfig` with the ``TRAIN_FEATURES``
-    point features; weights from ``init`` with fewer input features are widened to it
+    from scratch and 1e-3 when continuing from ``init``. ``cfg`` defaults to
+    :class:`PointNetConfig` with the ``TRAIN_FEATURES`` point features; weights from ``init`` with fewer input features are widened to it
     (the new inputs start with zero weights, so the network starts where ``init`` was).
     """
     import time
