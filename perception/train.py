@@ -334,8 +334,9 @@ def train_pointnet(
     are objects; off by default: measured on the AWS worlds, it teaches the network to
     never predict boundaries, as two COCO objects rarely touch). ``lr`` defaults to 3e-3
     from scratch and 1e-3 when continuing from ``init``. ``cfg`` defaults to
-    :class:`PointNetConfig` with the ``TRAIN_FEATURES`` point features; weights from ``init`` with fewer input features are widened to it
-    (the new inputs start with zero weights, so the network starts where ``init`` was).
+    :class:`PointNetConfig` with the ``TRAIN_FEATURES`` point features; weights from
+    ``init`` with fewer input features are widened to it (the new inputs start with zero
+    weights, so the network starts where ``init`` was).
     """
     import time
 
