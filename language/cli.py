@@ -118,6 +118,8 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--negatives", type=int, default=d.negatives, help="generated commands naming no object")
     p.add_argument("--epochs", type=int, default=d.epochs)
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    p.add_argument("--spoken-repeat", type=int, default=d.spoken_repeat,
+                   help="how often each spoken command is seen per epoch")
     p.add_argument("--spoken", default=None, metavar="FILE",
                    help="transcripts of spoken training commands from 'semnav train speech-data' (default: the "
                         "committed language/data/spoken_commands.jsonl; 'none': text only)")
@@ -149,7 +151,8 @@ def _run_train(args: argparse.Namespace) -> int:
             return EXIT_INVALID
         spoken_name = path.name
     out = args.out or default_weights_path()
-    config = TrainConfig(seed=args.seed, per_class=args.per_class, negatives=args.negatives, epochs=args.epochs)
+    config = TrainConfig(seed=args.seed, per_class=args.per_class, negatives=args.negatives, epochs=args.epochs,
+                         spoken_repeat=max(1, args.spoken_repeat))
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()) as bar:
         tasks: dict[str, int] = {}
 

@@ -54,6 +54,7 @@ class TrainConfig:
     weight_decay: float = 1e-4
     max_tokens: int = 48
     spoken_dev_share: float = 0.1
+    spoken_repeat: int = 1
 
 
 @dataclass(frozen=True)
@@ -176,7 +177,7 @@ def train_intent(
         spoken: training commands as the speech recogniser heard them
             (:mod:`language.speechdata`); a ``spoken_dev_share`` of them (drawn with the
             seed) joins the development set that calibrates the threshold, the rest joins
-            the training commands.
+            the training commands (``spoken_repeat`` times per epoch).
         spoken_name: the spoken set's file name, recorded in the weights' metadata.
         progress: called as encoding and epochs advance.
         timer: a monotonic clock in seconds for the report (default ``time.perf_counter``).
@@ -199,11 +200,16 @@ def train_intent(
         order = np.random.default_rng(config.seed + 2000).permutation(len(heard))
         n_dev = round(config.spoken_dev_share * len(heard))
         dev = dev + [heard[int(i)] for i in order[:n_dev]]
-        examples = list(examples) + [heard[int(i)] for i in order[n_dev:]]
+        spoken_train = [heard[int(i)] for i in order[n_dev:]]
+    else:
+        spoken_train = []
     encoder = Encoder(encoder_path, max_tokens=config.max_tokens)
 
     t0 = timer()
-    train_data = encode_examples(encoder, examples, config.batch_size, progress)
+    train_data = encode_examples(encoder, list(examples) + spoken_train, config.batch_size, progress)
+    if spoken_train and config.spoken_repeat > 1:  # seen more often per epoch; one extra encoding pass
+        extra = encode_examples(encoder, spoken_train, config.batch_size)
+        train_data.batches.extend(extra.batches * (config.spoken_repeat - 1))
     dev_data = encode_examples(encoder, dev, 256)
     encode_s = timer() - t0
 
@@ -240,4 +246,5 @@ def train_intent(
     meta["spoken_file"] = spoken_name
     save_head(out_path, head, threshold, meta)
     log.info("wrote %s (threshold %.2f, development accuracy %.4f)", out_path, threshold, dev_acc)
-    return TrainReport(len(examples), config.epochs, final_loss, dev_acc, threshold, encode_s, train_s, out_path)
+    return TrainReport(len(examples) + len(spoken_train), config.epochs, final_loss, dev_acc, threshold, encode_s,
+                       train_s, out_path)

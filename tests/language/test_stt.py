@@ -164,13 +164,14 @@ def test_streaming_recognizer_drops_a_guess_when_speech_resumes(whisper, voice: 
                              np.zeros(rate, np.float32)])
     rec = StreamingRecognizer(whisper, Endpointer(rate, min_silence_ms=400.0), speculate_after_ms=150.0)
     chunk = rate // 50
-    heard = None
+    future = None
     for start in range(0, stream.size, chunk):
-        heard = rec.feed(stream[start:start + chunk])
-        if heard is not None:
+        future = rec.submit(stream[start:start + chunk])  # never waits for the recogniser
+        if future is not None:
             break
+    assert future is not None
+    heard = future.result(timeout=60)
     rec.close()
-    assert heard is not None
     assert "refrigerator" in heard.text.lower() and "take me" in heard.text.lower()
     assert rec.speculations >= 2  # one guess during the pause (dropped), one at the end
     with pytest.raises(ConfigError, match="must be below the endpointer's min_silence_ms"):
