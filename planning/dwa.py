@@ -68,6 +68,8 @@ class DWAParams(BaseModel):
     track_lookahead_m: float = Field(0.25, gt=0.0, description="the tracker's carrot distance along the path")
     track_speed_mps: float = Field(0.12, gt=0.0, description="the tracker's speed")
     track_rotate_rad: float = Field(0.5, gt=0.0, description="the tracker turns in place beyond this heading error")
+    track_hold_m: float = Field(0.6, ge=0.0, description="once sampling stalled, keep tracking until the robot has "
+                                                        "moved this far (no back and forth between the two)")
     clear_line_lookahead: bool = Field(True, description="the local goal is the farthest path point within lookahead "
                                                          "that the robot sees along a collision-free line (no corner "
                                                          "cutting in narrow passages)")
@@ -140,6 +142,7 @@ class DWAController:
         self._progress_index = 0
         self._rotating = False
         self._xy_reached = False
+        self._track_anchor: Pose2D | None = None
 
     def set_path(self, path: NDArray[np.float64], goal: Pose2D) -> None:
         """Follow ``path`` ((N, 3) x, y, yaw in ``map``) to ``goal``.
@@ -198,6 +201,19 @@ class DWAController:
             if cmd is not None:
                 return cmd
         i = self._nearest_index(pose)
+        anchor = self._track_anchor
+        holding = anchor is not None and anchor.distance_to(pose) < p.track_hold_m
+        if not holding:
+            self._track_anchor = None
+        if p.track_when_stalled and (holding or costmap.cost_at(pose.x_m, pose.y_m) >= p.track_cost):
+            # in a narrow passage, or shortly after sampling stalled: follow the path closely (it turns
+            # in place itself, towards its own carrot; the rotate-to-path below aims elsewhere and the
+            # two would take turns)
+            tracked = self._track(pose, v_mps, w_radps, costmap, i, d_goal)
+            if tracked is not None:
+                self._rotating = False
+                return tracked
+            self._track_anchor = None
         local = self._local_goal(i, pose, costmap)
         heading_err = wrap_angle(math.atan2(local[1] - pose.y_m, local[0] - pose.x_m) - pose.yaw_rad)
         # turn in place when the path turns away, until roughly aligned (hysteresis)
@@ -208,17 +224,14 @@ class DWAController:
                 return ControlCommand(max(0.0, v_mps - p.acc_v_mps2 * p.control_period_s), 0.0,
                                       ControlStatus.ROTATING, d_goal)
             return ControlCommand(0.0, self._turn_rate(heading_err, w_radps), ControlStatus.ROTATING, d_goal)
-        if p.track_when_stalled and costmap.cost_at(pose.x_m, pose.y_m) >= p.track_cost:
-            # in a narrow passage: follow the path closely first, sample only if that finds nothing
-            tracked = self._track(pose, v_mps, w_radps, costmap, i, d_goal)
-            if tracked is not None:
-                return tracked
         cmd = self._sample(pose, v_mps, w_radps, costmap, local, i, d_goal)
         stalled = cmd.status is ControlStatus.NO_VALID_TRAJECTORY or (
             cmd.status is ControlStatus.DRIVING and cmd.v_mps < 0.03 and abs(cmd.w_radps) < 0.1)
         if stalled and p.track_when_stalled:
             tracked = self._track(pose, v_mps, w_radps, costmap, i, d_goal)
             if tracked is not None:
+                self._track_anchor = pose  # keep tracking until it has moved track_hold_m
+                self._rotating = False
                 return tracked
         if cmd.status is ControlStatus.DRIVING and cmd.v_mps < 0.05 and abs(heading_err) > 0.3:
             # creeping at a heading that does not lead to the path: turn towards it in place instead
