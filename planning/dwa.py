@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from planning.costmap import INSCRIBED, LETHAL as LETHAL_COST, NO_INFORMATION, Costmap
+from planning.costmap import INSCRIBED, LETHAL, NO_INFORMATION, Costmap
 from robot.interface import VelocityLimits
 from semnav.geometry import Pose2D, wrap_angle
 
@@ -334,7 +334,7 @@ class DWAController:
             return valid
         now = float(costmap.clearances_at(np.array([pose.x_m]), np.array([pose.y_m]))[0])
         clear = costmap.clearances_at(traj[..., 0], traj[..., 1])
-        escape = (clear.min(axis=1) >= now - 1e-6) & (clear.min(axis=1) > 0) & (costs < LETHAL_COST).all(axis=1)
+        escape = (clear.min(axis=1) >= now - 1e-6) & (clear.min(axis=1) > 0) & (costs < LETHAL).all(axis=1)
         return valid | escape
 
     def _turn_rate(self, err: float, w_now: float) -> float:
