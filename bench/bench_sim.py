@@ -34,7 +34,14 @@ def drive(world, seconds: float, read_camera: bool, seed: int = 0,
                      SimConfig(render_threads=1, render_block_px=block_px, speaker_audio=False))
     # build the scene and load the kernels outside the timing (done once per run), away from the spawn pose
     p = world.spawn_pose
-    robot.ground_truth.render(type(p)(p.x_m, p.y_m, p.yaw_rad + 1.0))
+    warm = robot.ground_truth.render(type(p)(p.x_m, p.y_m, p.yaw_rad + 1.0))
+    if read_camera:  # and the noise kernels (numba compiles them on first use after an edit)
+        from sim.camera import apply_depth_noise
+        from sim.shading import grain_kernel
+
+        cam = robot.config.camera
+        apply_depth_noise(warm.depth_m, warm.cos_incidence, cam, np.random.default_rng(0))
+        grain_kernel()(warm.color, np.uint64(1), np.float32(cam.color_noise), np.empty_like(warm.color))
     frames = 0
     t0, c0 = time.perf_counter(), time.process_time()
     for k in range(int(seconds * 10)):

@@ -35,6 +35,7 @@ def _ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 _KN, _WN, _FN = _ziggurat_tables()
 _ZIG_R = 3.442619855899
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_UNIT = np.arange(256) / 255.0  # texel value / 255, looked up (the same float64 as the division)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -86,14 +87,14 @@ def standard_normal(seed, out):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _draws(seed, gauss, uni):  # pragma: no cover (compiled)
-    """Per pixel ``i``: one 64-bit hash of (seed, i) gives a normal (ziggurat: bits 0-6 and 32-63)
-    and a uniform (bits 7-30, which the ziggurat's first try leaves unused)."""
+def _draws(seed, i0, gauss, uni):  # pragma: no cover (compiled)
+    """Pixels ``i0 + j``: one 64-bit hash of (seed, pixel) gives a normal (ziggurat: bits 0-6 and
+    32-63) and a uniform (bits 7-30, which the ziggurat's first try leaves unused)."""
     s = np.uint64(seed)
-    for i in range(gauss.shape[0]):
-        x = _mix64(s + np.uint64(i) * _GOLDEN)
-        uni[i] = np.float32(np.float64((x >> np.uint64(7)) & np.uint64(0xFFFFFF)) * (1.0 / 16777216.0))
-        gauss[i] = _normal(x)
+    for j in range(gauss.shape[0]):
+        x = _mix64(s + np.uint64(i0 + j) * _GOLDEN)
+        uni[j] = np.float32(np.float64((x >> np.uint64(7)) & np.uint64(0xFFFFFF)) * (1.0 / 16777216.0))
+        gauss[j] = _normal(x)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -102,31 +103,33 @@ def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dr
     """D435-like depth per pixel: one uniform (dropouts) and one normal (error) per pixel, both
     from one 64-bit hash of (seed, pixel), so a frame's noise depends on its seed alone."""
     h, w = depth.shape
-    gauss = np.empty(h * w, np.float32)
-    uni = np.empty(h * w, np.float32)
-    _draws(seed, gauss, uni)  # drawn in a tight loop of their own: faster than inside the branches below
+    # depth jumps between 4-neighbours, once per pair, in loops without branches
+    jump_h = np.zeros((h, w + 1), np.bool_)  # [r, c + 1]: between pixels (r, c) and (r, c + 1)
+    jump_v = np.zeros((h + 1, w), np.bool_)  # [r + 1, c]: between (r, c) and (r + 1, c)
+    for r in range(h):
+        for c in range(w - 1):
+            a, b = depth[r, c], depth[r, c + 1]
+            jump_h[r, c + 1] = abs(b - a) > jump_ratio * min(a, b)
+    for r in range(h - 1):
+        for c in range(w):
+            a, b = depth[r, c], depth[r + 1, c]
+            jump_v[r + 1, c] = abs(b - a) > jump_ratio * min(a, b)
+    gauss = np.empty(w, np.float32)
+    uni = np.empty(w, np.float32)
     inv_quantum = 1.0 / quantum if quantum > 0 else 0.0
     for r in range(h):
+        _draws(seed, r * w, gauss, uni)  # a row at a time, in a tight loop of its own (stays in L1)
         for c in range(w):
             z = depth[r, c]
-            u = uni[r * w + c]
-            ok = z >= z_min and z <= z_max and abs(cos_inc[r, c]) >= grazing_cos and u < keep_below
-            if ok and u < edge_dropout:  # next to a depth jump (4-neighbourhood)
-                if c + 1 < w and abs(depth[r, c + 1] - z) > jump_ratio * min(z, depth[r, c + 1]):
-                    ok = False
-                elif c > 0 and abs(depth[r, c - 1] - z) > jump_ratio * min(z, depth[r, c - 1]):
-                    ok = False
-                elif r + 1 < h and abs(depth[r + 1, c] - z) > jump_ratio * min(z, depth[r + 1, c]):
-                    ok = False
-                elif r > 0 and abs(depth[r - 1, c] - z) > jump_ratio * min(z, depth[r - 1, c]):
-                    ok = False
-            if ok:
-                zz = z + gauss[r * w + c] * k_sigma * z * z
-                if quantum > 0:
-                    zz = np.floor(zz * inv_quantum + 0.5) * quantum
-                out[r, c] = zz
-            else:
-                out[r, c] = 0.0
+            u = uni[c]
+            edge = jump_h[r, c] | jump_h[r, c + 1] | jump_v[r, c] | jump_v[r + 1, c]
+            # combined without branching on u (a branch on u < edge_dropout is mispredicted often)
+            ok = ((z >= z_min) & (z <= z_max) & (abs(cos_inc[r, c]) >= grazing_cos) & (u < keep_below)
+                  & ~(edge & (u < edge_dropout)))
+            zz = z + gauss[c] * k_sigma * z * z
+            if quantum > 0:
+                zz = np.floor(zz * inv_quantum + 0.5) * quantum
+            out[r, c] = zz if ok else np.float32(0.0)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -412,9 +415,9 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, tri_patch,
             tv -= np.floor(tv)
             w, h = tex_w[tex], tex_h[tex]
             base = tex_off[tex] + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
-            r *= tex_data[base] / 255.0
-            gg *= tex_data[base + 1] / 255.0
-            b *= tex_data[base + 2] / 255.0
+            r *= _UNIT[tex_data[base]]
+            gg *= _UNIT[tex_data[base + 1]]
+            b *= _UNIT[tex_data[base + 2]]
         light = ambient + sun_w * max(nx * sun[0] + ny * sun[1] + nz * sun[2], 0.0) - headlight * dn
         vals = (r * light * tint[0], gg * light * tint[1], b * light * tint[2])
         for c in range(3):
@@ -488,6 +491,13 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, tri_patch,
                 tex = tri_tex[tri]
                 ins = geom_instance[g]
                 cls = class_lut[ins]
+                # the run's texture mapping, read once (the compiler cannot hoist these loads
+                # past the stores below: the arrays might alias)
+                t = max(tex, 0)
+                u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
+                u1, u2 = tri_uv[tri, 1, 0] - u0, tri_uv[tri, 2, 0] - u0
+                v1, v2 = tri_uv[tri, 1, 1] - v0, tri_uv[tri, 2, 1] - v0
+                w, h, t_off = tex_w[t], tex_h[t], tex_off[t]
                 for u in range(u_lo, u_hi):
                     i = v * width + u
                     inv_det = 1.0 / (det_v0 + u * det_u)
@@ -499,20 +509,20 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, tri_patch,
                     if tex >= 0:
                         b1 = (bu_v0 + u * bu_u) * inv_det
                         b2 = (bv_v0 + u * bv_u) * inv_det
-                        u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
-                        tu = u0 + (tri_uv[tri, 1, 0] - u0) * b1 + (tri_uv[tri, 2, 0] - u0) * b2
-                        tv = v0 + (tri_uv[tri, 1, 1] - v0) * b1 + (tri_uv[tri, 2, 1] - v0) * b2
+                        tu = u0 + u1 * b1 + u2 * b2
+                        tv = v0 + v1 * b1 + v2 * b2
                         tu -= np.floor(tu)
                         tv -= np.floor(tv)
-                        w, h = tex_w[tex], tex_h[tex]
-                        base = tex_off[tex] + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
-                        r *= tex_data[base] / 255.0
-                        gg *= tex_data[base + 1] / 255.0
-                        b *= tex_data[base + 2] / 255.0
-                    vals = (r, gg, b)
-                    for c in range(3):
-                        x = vals[c] * 255.0 + 0.5
-                        color_out[i, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+                        base = t_off + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
+                        r *= _UNIT[tex_data[base]]
+                        gg *= _UNIT[tex_data[base + 1]]
+                        b *= _UNIT[tex_data[base + 2]]
+                    x = r * 255.0 + 0.5
+                    color_out[i, 0] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+                    x = gg * 255.0 + 0.5
+                    color_out[i, 1] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+                    x = b * 255.0 + 0.5
+                    color_out[i, 2] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
                     inst_out[i] = ins
                     cls_out[i] = cls
                 bx = e
@@ -546,15 +556,39 @@ def _plane_terms(tri, i0, tri_v, origin, c_normal, d0, du, dv, sun, out):  # pra
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def add_grain(color, seed, sigma, out):  # pragma: no cover (compiled)
-    """Sensor noise: ``out = clip(color + sigma * N(0, 1) + 0.5)``, one draw per pixel (luminance);
-    the draw of pixel ``i`` comes from the hash of (seed, i)."""
+def add_grain(color, seed, start, thresholds, k_min, out):  # pragma: no cover (compiled)
+    """Sensor noise, one draw per pixel (luminance): ``out = clip(color + k)`` with the integer
+    ``k`` that rounding ``sigma * N(0, 1)`` gives, drawn directly from its distribution (see
+    :func:`grain_table`): the top 32 bits of the hash of (seed, pixel) are a uniform ``x``;
+    ``k = k_min + j`` for the first ``j`` with ``x < thresholds[j]``, the search started at
+    ``start[x >> 20]``."""
     h, w = color.shape[0], color.shape[1]
-    grain = np.empty(h * w, np.float32)
-    standard_normal(seed, grain)
+    s = np.uint64(seed)
     for r in range(h):
         for c in range(w):
-            g = grain[r * w + c] * sigma
-            for k in range(3):
-                x = (np.float32(color[r, c, k]) + g) + np.float32(0.5)
-                out[r, c, k] = np.uint8(min(max(x, np.float32(0.0)), np.float32(255.0)))
+            x = np.uint32(_mix64(s + np.uint64(r * w + c) * _GOLDEN) >> np.uint64(32))
+            j = start[x >> np.uint32(20)]
+            while x >= thresholds[j]:
+                j += 1
+            k = j + k_min
+            for ch in range(3):
+                y = np.int32(color[r, c, ch]) + k
+                out[r, c, ch] = np.uint8(255 if y > 255 else (0 if y < 0 else y))
+
+
+def grain_table(sigma: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """The distribution of the colour grain ``k = floor(sigma * N(0, 1) + 0.5)`` (what adding
+    ``sigma * N`` to an 8-bit value and rounding gives) as 32-bit thresholds:
+    P(k <= k_min + j) = thresholds[j] / 2**32, the last one 2**32 (held in uint64), and the
+    first j to look at for each of the 4096 buckets of the top 12 bits (:func:`add_grain`)."""
+    import math
+
+    k_max = int(math.ceil(7.0 * sigma + 1.0))  # P(|N| > 7) = 2.6e-12: below the 2**-32 resolution
+    ks = np.arange(-k_max, k_max + 1)
+    cdf = np.array([0.5 * math.erfc(-(k + 0.5) / (sigma * math.sqrt(2.0))) for k in ks])
+    thresholds = np.minimum(np.round(cdf * 2.0**32), 2.0**32).astype(np.uint64)
+    thresholds[-1] = np.uint64(2**32)
+    bucket_lo = np.arange(4096, dtype=np.uint64) << np.uint64(20)
+    start = np.searchsorted(thresholds, bucket_lo, side="right").astype(np.int64)
+    return start, thresholds, -k_max
+

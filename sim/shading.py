@@ -38,5 +38,18 @@ def depth_noise_kernel() -> Any:
 
 
 def grain_kernel() -> Any:
-    """The compiled colour-noise kernel (see :meth:`sim.robot.SimRobot.rgbd`)."""
-    return _kernels().add_grain
+    """The colour-noise kernel (see :meth:`sim.robot.SimRobot.rgbd`):
+    ``f(color, seed, sigma, out)`` writes ``clip(color + round(sigma * N(0, 1)))`` into ``out``,
+    one draw per pixel (luminance) hashed from (seed, pixel)."""
+    kern = _kernels()
+
+    def add_grain(color: Any, seed: Any, sigma: Any, out: Any) -> None:
+        start, thresholds, k_min = _grain_table(float(sigma))
+        kern.add_grain(color, seed, start, thresholds, k_min, out)
+
+    return add_grain
+
+
+@functools.lru_cache(maxsize=8)
+def _grain_table(sigma: float) -> Any:
+    return _kernels().grain_table(sigma)

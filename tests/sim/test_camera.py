@@ -115,3 +115,41 @@ def test_depth_noise_on_a_flat_wall_is_seeded_and_follows_the_model():
     err = a[~missing] - 2.0
     assert abs(err.mean()) < 0.02 * cam.noise.sigma_m(2.0)
     assert err.std() == pytest.approx(np.hypot(cam.noise.sigma_m(2.0), 0.001 / np.sqrt(12)), rel=0.03)
+
+
+@pytest.mark.parametrize("sigma", [2.0, 0.7, 6.5])
+def test_the_colour_grain_is_sigma_times_a_normal_rounded_and_seeded(sigma):
+    """The grain kernel draws the integer k = floor(sigma * N(0, 1) + 0.5) from its distribution:
+    the offsets' frequencies match it (chi-square), the three channels move together (luminance),
+    values clip at 0 and 255, and a seed gives the same image."""
+    from scipy import stats
+
+    from sim.shading import grain_kernel
+
+    add_grain = grain_kernel()
+    color = np.full((480, 640, 3), 128, np.uint8)
+    out = np.empty_like(color)
+    add_grain(color, np.uint64(11), np.float32(sigma), out)
+    assert np.array_equal(out[..., 0], out[..., 1]) and np.array_equal(out[..., 0], out[..., 2])
+    k = out[..., 0].astype(np.int64).ravel() - 128
+    ks = np.arange(k.min(), k.max() + 1)
+    p = stats.norm.cdf((ks + 0.5) / sigma) - stats.norm.cdf((ks - 0.5) / sigma)
+    observed = np.array([(k == v).sum() for v in ks])
+    expected = p / p.sum() * k.size
+    big = expected > 20  # pool the sparse tails into one bin
+    obs, exp = observed[big], expected[big]
+    if (~big).any():
+        obs, exp = np.r_[obs, observed[~big].sum()], np.r_[exp, expected[~big].sum()]
+    assert stats.chisquare(obs, exp * obs.sum() / exp.sum()).pvalue > 1e-3
+    assert k.std() == pytest.approx(math.sqrt(sigma**2 + 1 / 12), rel=0.02)
+    again = np.empty_like(color)
+    add_grain(color, np.uint64(11), np.float32(sigma), again)
+    assert np.array_equal(out, again)
+    add_grain(color, np.uint64(12), np.float32(sigma), again)
+    assert not np.array_equal(out, again)
+    edges = np.zeros((100, 100, 3), np.uint8)
+    edges[50:] = 255
+    clipped = np.empty_like(edges)
+    add_grain(edges, np.uint64(3), np.float32(sigma), clipped)
+    assert clipped[:50].min() == 0 and clipped[50:].max() == 255
+    assert (clipped[:50] > 0).any() and (clipped[50:] < 255).any()
