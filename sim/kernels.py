@@ -564,16 +564,18 @@ def add_grain(color, seed, start, thresholds, k_min, out):  # pragma: no cover (
     ``start[x >> 20]``."""
     h, w = color.shape[0], color.shape[1]
     s = np.uint64(seed)
+    src = color.reshape(h, w * 3)
+    dst = out.reshape(h, w * 3)
+    k = np.empty(w * 3, np.int32)  # a row's offsets, per channel: the add below runs without branches
     for r in range(h):
         for c in range(w):
             x = np.uint32(_mix64(s + np.uint64(r * w + c) * _GOLDEN) >> np.uint64(32))
             j = start[x >> np.uint32(20)]
             while x >= thresholds[j]:
                 j += 1
-            k = j + k_min
-            for ch in range(3):
-                y = np.int32(color[r, c, ch]) + k
-                out[r, c, ch] = np.uint8(255 if y > 255 else (0 if y < 0 else y))
+            k[3 * c] = k[3 * c + 1] = k[3 * c + 2] = j + k_min
+        for m in range(w * 3):
+            dst[r, m] = np.uint8(min(max(np.int32(src[r, m]) + k[m], 0), 255))
 
 
 def grain_table(sigma: float) -> tuple[np.ndarray, np.ndarray, int]:
