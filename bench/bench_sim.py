@@ -1,6 +1,8 @@
 """Simulator speed: a 60 s drive with the camera at 5 Hz (real-time factor) and render time per frame.
 
-Run: ``OMP_NUM_THREADS=1 python bench/bench_sim.py [--world apartment] [--seconds 60]``.
+Run: ``OMP_NUM_THREADS=1 python bench/bench_sim.py [--world apartment] [--seconds 60] [--drive-only]``.
+``--drive-only`` times just the drive that reads every frame, after a 2 s warm-up; run it with
+``PYTHONPATH=OTHER_TREE`` to time another checkout's ``sim`` with the same harness.
 Everything runs on one core (ray casting with one thread). Prints the machine.
 """
 
@@ -14,6 +16,7 @@ import argparse  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -96,6 +99,7 @@ def main() -> None:
     ap.add_argument("--world", default="apartment")
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--renders", type=int, default=20)
+    ap.add_argument("--drive-only", action="store_true", help="time only the drive that reads every frame")
     args = ap.parse_args()
     print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} CPUs, python {platform.python_version()}, "
@@ -104,6 +108,16 @@ def main() -> None:
     world = load_world(args.world)
     n_tri = sum(len(g.mesh.triangles) for g in world.geometries if g.visual)
     print(f"world: {world.name}, {n_tri} visual triangles")
+    if args.drive_only:
+        import sim
+
+        drive(world, 2.0, read_camera=True)  # compiles / loads every kernel the drive uses
+        wall, cpu, frames, _ = drive(world, args.seconds, read_camera=True)
+        print(f"sim from {Path(sim.__file__).parent}: camera at 5 Hz, every frame read: {args.seconds:.0f} s "
+              f"simulated in CPU {cpu:.2f} s = {args.seconds / cpu:.1f}x real time "
+              f"({1000 * cpu / max(frames, 1):.1f} ms CPU per frame, {frames} frames; wall {wall:.2f} s); "
+              f"load average after: {os.getloadavg()[0]:.1f}")
+        return
     wall, cpu, _, robot = drive(world, args.seconds, read_camera=False)
     print(f"physics only: {args.seconds:.0f} s simulated in {wall:.2f} s = {args.seconds / wall:.0f}x real time "
           f"(CPU {cpu:.2f} s = {args.seconds / cpu:.0f}x; {len(robot.ground_truth.trajectory)} steps at "
@@ -115,8 +129,6 @@ def main() -> None:
               f"{args.seconds / wall:.1f}x real time (CPU {cpu:.2f} s = {args.seconds / cpu:.1f}x; "
               f"{1000 * cpu / max(frames, 1):.1f} ms CPU per frame; {frames} frames of 640x480, "
               f"{robot.ground_truth.collision_count} collisions)")
-    from pathlib import Path
-
     from sim.view import draw_top_down
 
     out = Path("out")
