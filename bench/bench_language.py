@@ -115,7 +115,7 @@ def main() -> None:
     # Response time, with audio arriving in real time (20 ms chunks, paced by the wall clock):
     # plain = wait for the endpointer, then recognise; speculative = StreamingRecognizer.
     for label, speculate in (("endpointer then recognise", False), ("speculative (StreamingRecognizer)", True)):
-        responses, ep_delays = [], []
+        responses, ep_delays, decodes = [], [], []
         for a, sr in audio[: args.realtime]:
             stream = np.concatenate([np.zeros(sr // 4, np.float32), a, np.zeros(2 * sr, np.float32)])
             voiced = np.flatnonzero(np.abs(a) > 0.01)
@@ -133,10 +133,13 @@ def main() -> None:
                     heard = rec.feed(piece)
                     if heard is not None:
                         text = heard.text
+                        decodes.append(heard.decode_s)
                         break
                 elif ep.feed(piece):
                     ep_delays.append((start + chunk) / sr - speech_end_s)
-                    text = main_stt.transcribe(ep.utterance(), 16000).text
+                    heard = main_stt.transcribe(ep.utterance(), 16000)
+                    text = heard.text
+                    decodes.append(heard.decode_s)
                     break
             if text is None:
                 continue
@@ -145,7 +148,8 @@ def main() -> None:
             if rec is not None:
                 rec.close()
         extra = f", end-of-speech detection median {statistics.median(ep_delays):.2f} s" if ep_delays else ""
-        extra += f", endpointer silence {Endpointer(16000).min_silence_ms:.0f} ms"
+        extra += (f", recognition wall time median {statistics.median(decodes):.2f} s, endpointer silence "
+                  f"{Endpointer(16000).min_silence_ms:.0f} ms, load average {os.getloadavg()[0]:.1f}")
         print(f"response time end of speech -> label, {label}, {len(responses)} utterances in real time: "
               f"median {statistics.median(responses):.2f} s, p95 {_pct(responses, 95):.2f} s "
               f"(goal <= 0.5 s; paper 5.54 s){extra}")
