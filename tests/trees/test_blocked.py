@@ -34,7 +34,7 @@ def _open_door(robot: Any, world: World) -> None:
 
 
 def test_blocked_door_triggers_recovery_and_still_arrives(mission: Any, apartment: World) -> None:
-    table = apartment.objects_of("dining table")[0]
+    table = next(o for o in apartment.objects if o.name == "dining_table")  # the kitchen table, behind the door
     m = mission(None, LIVING_ROOM, world=_with_door_blocked(apartment), tree=NAVIGATE,
                 blackboard={"target_label": "dining table", "object_xy": list(table.position_2d)})
     status = m.run(90.0, until=lambda mm: mm.node("round-robin").status == Status.RUNNING)

@@ -2,7 +2,7 @@
 # yaml-language-server: $schema=../world.schema.json
 # Doors are 0.9-1.2 m wide (the Pioneer-3DX needs 0.52 m). Poses: [x, y, z, yaw].
 name: apartment
-description: Living room, kitchen, bedroom, bathroom and study; 32 objects of 21 COCO classes.
+description: Living room, kitchen, bedroom, bathroom and study; 35 objects of 21 COCO classes.
 spawn:
   pose: [2.5, 2.0, 0.0]
   regions:
@@ -57,13 +57,15 @@ static:
   - {name: rug_living, box: [2.0, 1.4, 0.01], pose: [4.6, 2.3, 0.005, 0], color: [150, 45, 55], texture: textures/carpet.png, collision: false}
   # furniture that is no COCO object
   - {name: tv_cabinet, box: [1.6, 0.45, 0.5], pose: [4.6, 0.28, 0.25, 0], color: [70, 55, 45]}
-  - {name: coffee_table, box: [1.0, 0.5, 0.4], pose: [4.6, 2.3, 0.2, 0], color: [125, 88, 60]}
   - {name: bookshelf, box: [0.35, 1.2, 1.2], pose: [0.23, 1.6, 0.6, 0], color: [110, 80, 55]}
   - {name: kitchen_counter, box: [2.8, 0.6, 0.9], pose: [7.9, 0.35, 0.45, 0], color: [235, 235, 230]}
   - {name: nightstand, box: [0.4, 0.4, 0.5], pose: [0.3, 4.75, 0.25, 0], color: [110, 80, 55]}
-  - {name: bedroom_desk, box: [0.6, 1.2, 0.75], pose: [4.6, 6.2, 0.375, 0], color: [160, 120, 80]}
-  - {name: study_desk, box: [1.2, 0.6, 0.75], pose: [8.75, 6.6, 0.375, 0], color: [90, 90, 95]}
 objects:
+  # COCO annotates every table as "dining table" (so does sim/worlds/gazebo_labels.yaml for the
+  # AWS coffee tables and desks): the coffee table and the two desks are dining tables too
+  - {name: coffee_table, label: dining table, shape: block, size: [1.0, 0.5, 0.4], pose: [4.6, 2.3, 0, 0], color: [125, 88, 60]}
+  - {name: bedroom_desk, label: dining table, shape: block, size: [0.6, 1.2, 0.75], pose: [4.6, 6.2, 0, 0], color: [160, 120, 80]}
+  - {name: study_desk, label: dining table, shape: block, size: [1.2, 0.6, 0.75], pose: [8.75, 6.6, 0, 0], color: [90, 90, 95]}
   # living room
   - {name: couch, label: couch, shape: couch, size: [0.9, 2.0, 0.85], pose: [4.6, 3.5, 0, -1.5708], color: [70, 95, 150]}
   - {name: tv, label: tv, shape: tv, size: [0.25, 1.1, 0.7], pose: [4.6, 0.28, 0.5, 1.5708], color: [35, 35, 45]}

@@ -1,4 +1,4 @@
-image: apartment-fa8e3c4484.depth.pgm
+image: apartment-795a193a44.pgm
 mode: trinary
 resolution: 0.05
 origin:

@@ -1,4 +1,4 @@
-image: apartment-fa8e3c4484.pgm
+image: apartment-795a193a44.depth.pgm
 mode: trinary
 resolution: 0.05
 origin:
