@@ -124,7 +124,7 @@ class GroundTruthSpace:
 
     def object_goal(self, center_xy: tuple[float, float], slack_m: float = 0.15,
                     half_extent_xy: tuple[float, float] = (0.0, 0.0), ignore_m: float = 0.05) -> ObjectGoal:
-        """The valid robot positions nearest to an object that can see it.
+        """The valid robot positions nearest to an object (to its box) that can see it.
 
         A position sees the object when the straight line from it to the nearest point of
         the object's box (centre +- ``half_extent_xy``) crosses no occupied cell farther than
@@ -134,7 +134,9 @@ class GroundTruthSpace:
         """
         rows, cols = np.nonzero(self.free)
         x, y = self.grid.grid_to_world(rows, cols)
-        d = np.hypot(x - center_xy[0], y - center_xy[1])
+        # nearness to the object's box, not its centre: every side of a table is "at" the table
+        d = np.hypot(np.maximum(np.abs(x - center_xy[0]) - half_extent_xy[0], 0.0),
+                     np.maximum(np.abs(y - center_xy[1]) - half_extent_xy[1], 0.0))
         order = np.argsort(d, kind="stable")
         keep: list[int] = []
         d_min = math.inf
