@@ -51,6 +51,17 @@ def test_goal_positions_keep_the_robot_clear_of_the_object() -> None:
     assert 1.0 < length < math.hypot(2.0, 0.6) + 0.5
 
 
+def test_every_side_of_a_table_with_its_extent_is_a_goal() -> None:
+    data = np.zeros((100, 100), dtype=np.int8)
+    data[0] = data[-1] = data[:, 0] = data[:, -1] = 100
+    data[45:55, 40:60] = 100  # the same 1.0 x 0.5 m table
+    space = GroundTruthSpace(OccupancyGrid(data, 0.05), robot_radius_m=0.26, reachable_from=(0.5, 0.5))
+    goal = space.object_goal((2.5, 2.5), half_extent_xy=(0.5, 0.25))
+    # nearness counts to the table's edge: beside its short ends (x < 2.0, x > 3.0) too
+    assert (goal.xy[:, 0] < 2.0).any() and (goal.xy[:, 0] > 3.0).any() and (goal.xy[:, 1] > 2.75).any()
+    assert goal.distance_m(1.65, 2.5) < 0.1  # 0.35 m before the short end
+
+
 def test_random_starts_are_free_and_reproducible() -> None:
     data = np.zeros((60, 60), dtype=np.int8)
     data[0] = data[-1] = data[:, 0] = data[:, -1] = 100
