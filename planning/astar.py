@@ -421,26 +421,37 @@ def resolve_goal(traversable: NDArray[np.bool_], start_rc: tuple[int, int], targ
     Returns:
         (row, col), or None when no reachable traversable cell lies within the tolerance.
     """
+    window = _reachable_window(traversable, start_rc, target_rc, tolerance_cells)
+    if window is None:
+        return None
+    rr, cc, d, ok = window
+    if not ok.any():
+        return None
+    score = d + (0.0 if costs is None else costs[rr, cc] / 252.0 * 1e-3)
+    score = np.where(ok, score, np.inf)
+    i = int(np.argmin(score))
+    return int(rr.flat[i]), int(cc.flat[i])
+
+
+def _reachable_window(
+    traversable: NDArray[np.bool_], start_rc: tuple[int, int], target_rc: tuple[float, float], radius_cells: float
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], NDArray[np.bool_]] | None:
+    """Rows, cols and distances (cells) of the window around ``target_rc``, and which of its cells
+    the start can reach within ``radius_cells``; None when the start is blocked or the window empty."""
     labels, _ = ndimage.label(traversable)
     lab = labels[start_rc]
     if lab == 0:
         return None
     h, w = traversable.shape
     tr, tc = target_rc
-    k = int(math.ceil(tolerance_cells)) + 1
+    k = int(math.ceil(radius_cells)) + 1
     r0, r1 = max(0, int(tr) - k), min(h, int(tr) + k + 1)
     c0, c1 = max(0, int(tc) - k), min(w, int(tc) + k + 1)
     if r0 >= r1 or c0 >= c1:
         return None
     rr, cc = np.mgrid[r0:r1, c0:c1]
     d = np.hypot(rr + 0.5 - tr, cc + 0.5 - tc)
-    ok = (labels[r0:r1, c0:c1] == lab) & (d <= tolerance_cells)
-    if not ok.any():
-        return None
-    score = d + (0.0 if costs is None else costs[r0:r1, c0:c1] / 252.0 * 1e-3)
-    score = np.where(ok, score, np.inf)
-    i = int(np.argmin(score))
-    return int(rr.flat[i]), int(cc.flat[i])
+    return rr, cc, d, (labels[r0:r1, c0:c1] == lab) & (d <= radius_cells)
 
 
 def approach_cells(traversable: NDArray[np.bool_], lethal: NDArray[np.bool_], start_rc: tuple[int, int],
@@ -469,20 +480,12 @@ def approach_cells(traversable: NDArray[np.bool_], lethal: NDArray[np.bool_], st
         radius are returned with False (the caller may still go as near as possible).
     """
     empty = (np.empty((0, 2), np.int64), np.empty(0), False)
-    labels, _ = ndimage.label(traversable)
-    lab = labels[start_rc]
-    if lab == 0:
+    window = _reachable_window(traversable, start_rc, target_rc, radius_cells)
+    if window is None:
         return empty
+    rr, cc, d, ok = window
     h, w = traversable.shape
     tr, tc = target_rc
-    k = int(math.ceil(radius_cells)) + 1
-    r0, r1 = max(0, int(tr) - k), min(h, int(tr) + k + 1)
-    c0, c1 = max(0, int(tc) - k), min(w, int(tc) + k + 1)
-    if r0 >= r1 or c0 >= c1:
-        return empty
-    rr, cc = np.mgrid[r0:r1, c0:c1]
-    d = np.hypot(rr + 0.5 - tr, cc + 0.5 - tc)
-    ok = (labels[r0:r1, c0:c1] == lab) & (d <= radius_cells)
     rows, cols, dist = rr[ok], cc[ok], d[ok]
     if rows.size == 0:
         return empty
