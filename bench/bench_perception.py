@@ -228,6 +228,7 @@ def tour(world, spacing_m: float = 1.5, headings: int = 8, clearance_m: float = 
 
 
 def eval_map(perception, world, renderer, cam, rng, max_views: int | None = None):  # type: ignore[no-untyped-def]
+    from evaluation.mapscore import score_table
     from mapping.semantic import SemanticMap
     from perception.geometry import T_map_camera
     from semnav.geometry import se3_from_pose2d
@@ -237,7 +238,6 @@ def eval_map(perception, world, renderer, cam, rng, max_views: int | None = None
     if max_views is not None and len(poses) > max_views:
         poses = poses[:: int(math.ceil(len(poses) / max_views))]
     seen: set[int] = set()
-    objs = {o.instance_id: o for o in world.objects}
     for k, pose in enumerate(poses):
         v = render_view(world, renderer, cam, pose, rng, stamp_ns=k * 200_000_000)
         gts, _ = gt_instances(v, CLEAR_GT_PIXELS)
@@ -245,58 +245,17 @@ def eval_map(perception, world, renderer, cam, rng, max_views: int | None = None
         T_mb = se3_from_pose2d(pose)
         obs = perception.process(v.frame, T_mb)
         D.update(obs, v.frame.stamp_ns, T_map_camera(T_mb, v.frame.T_base_camera), v.frame.depth_m, v.frame.intrinsics)
-    target = [objs[i] for i in seen if max(objs[i].size_m) > 0.2]
-    entries = D.entries()
-
-    def near(e, o) -> float:  # type: ignore[no-untyped-def]
-        return math.hypot(e.position_m[0] - o.center_m[0], e.position_m[1] - o.center_m[1])
-
-    found, errs = 0, []
-    for o in target:
-        ds = [near(e, o) for e in entries if e.label == o.label]
-        if ds and min(ds) <= 0.5:
-            found += 1
-            errs.append(min(ds))
-    good = sum(1 for e in entries if any(near(e, o) <= 0.5 for o in world.objects if o.label == e.label))
+    score = score_table(world, D.entries(), seen=seen, views=len(poses))
     return {
         "views": len(poses),
-        "objects_seen": len(target),
-        "entries": len(entries),
-        "recall": found / max(len(target), 1),
-        "precision": good / max(len(entries), 1),
-        "mean_err_m": float(np.mean(errs)) if errs else float("nan"),
+        "objects_seen": score.objects_counted,
+        "entries": score.entries,
+        "recall": score.recall,
+        "precision": score.precision,
+        "mean_err_m": score.mean_error_m if score.mean_error_m is not None else float("nan"),
+        "score": score,
         "D": D,
     }
-
-
-def plot_map(world, D, path: Path, title: str) -> None:  # type: ignore[no-untyped-def]
-    """Occupancy grid with the ground-truth objects (circles) and D's entries (crosses: green true, red false)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    g = world.occupancy_grid()
-    ext = g.extent_m
-    x0, x1, y0, y1 = ext() if callable(ext) else ext
-    fig, ax = plt.subplots(figsize=(10, 7))
-    img = np.where(g.data == 100, 0.2, np.where(g.data == 0, 1.0, 0.7))
-    ax.imshow(img, cmap="gray", vmin=0, vmax=1, origin="lower", extent=(x0, x1, y0, y1))
-    for o in world.objects:
-        ax.plot(o.center_m[0], o.center_m[1], "o", mfc="none", mec="tab:blue", ms=8)
-        ax.annotate(o.label, (o.center_m[0], o.center_m[1]), fontsize=6, color="tab:blue", xytext=(3, 3),
-                    textcoords="offset points")
-    for e in D.entries():
-        ok = any(math.hypot(e.position_m[0] - o.center_m[0], e.position_m[1] - o.center_m[1]) <= 0.5
-                 for o in world.objects if o.label == e.label)
-        ax.plot(e.position_m[0], e.position_m[1], "x", color="tab:green" if ok else "tab:red", ms=8, mew=2)
-        ax.annotate(e.label, (e.position_m[0], e.position_m[1]), fontsize=6, color="tab:green" if ok else "tab:red",
-                    xytext=(3, -8), textcoords="offset points")
-    ax.set_title(title)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
 
 
 def throughput_all_stages(perception, frames, repeat: int = 2) -> float:  # type: ignore[no-untyped-def]
@@ -409,7 +368,9 @@ def main() -> None:
                 f"precision {m['precision']:.3f}, mean position error {m['mean_err_m']:.3f} m"
             )
             m["D"].save(args.png / f"{name}_D.json")
-            plot_map(world, m["D"], args.png / f"{name}_D.png", f"{name}: table D (x) vs ground truth (o)")
+            from evaluation.mapscore import plot_score
+
+            plot_score(world, m["score"], args.png / f"{name}_D.png")
     for th in sorted({1, args.threads}):
         torch.set_num_threads(th)
         p_th = Perception.load_default(PerceptionParams(threads=th))

@@ -115,7 +115,71 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _configure_map(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--world", default="apartment", help="built-in world name or world folder (default: apartment)")
+    p.add_argument("--maps", default=None,
+                   help="folder of the mapping tour's results (default: where semnav run/eval find them)")
+    p.add_argument("--log", default=None,
+                   help="the tour's MCAP log: recall then counts only the objects the tour's camera saw")
+    p.add_argument("--out", default=None, help="output folder for map_score.json and map_score.png "
+                                               "(default: eval/<world>-map)")
+    p.add_argument("--max-views", type=int, default=600, help="frames of the log rendered to decide what was seen")
+    p.add_argument("--radius", type=float, default=0.5, help="an entry this near an object of its label is true (m)")
+
+
+def _run_map(args: argparse.Namespace) -> int:
+    import json
+
+    from rich.console import Console
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from evaluation.mapscore import plot_score, score_table, seen_objects, trajectory_from_log
+    from mapping.semantic import SemanticMap
+    from sim.world import load_world
+    from skills import runtime
+
+    console = Console(stderr=True)
+    if args.max_views < 1 or args.radius <= 0:
+        console.print("semnav eval map: error: --max-views must be >= 1 and --radius > 0")
+        return EXIT_INVALID
+    world = load_world(args.world)
+    maps = runtime.maps_for(world, args.maps)
+    if not maps.objects_path.is_file():
+        console.print(f"semnav eval map: error: no table D for world '{world.name}' at {maps.objects_path} "
+                      f"(run: semnav run trees/mapping_tour.yaml --world {args.world} --maps DIR)")
+        return EXIT_INVALID
+    table = SemanticMap.load(maps.objects_path)
+    seen, views, path = None, 0, []
+    if args.log:
+        with Progress(console=console) as bar:
+            task = bar.add_task("rendering the tour's views (ground truth)", total=None)
+            seen, views = seen_objects(world, args.log, max_views=args.max_views,
+                                       progress=lambda k, n: bar.update(task, completed=k, total=n))
+        path = trajectory_from_log(args.log)
+    score = score_table(world, table.entries(), seen=seen, views=views, radius_m=args.radius)
+    out = Path(args.out or f"eval/{Path(args.world).name}-map")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "map_score.json").write_text(json.dumps(score.to_json(), indent=1))
+    plot_score(world, score, out / "map_score.png", trajectory=path)
+    t = Table(title=f"table D of '{world.name}' ({maps.objects_path})")
+    for col in ("entries", "true", "precision", "objects counted", "found", "recall", "mean error"):
+        t.add_column(col)
+    err = f"{score.mean_error_m:.3f} m" if score.mean_error_m is not None else "-"
+    t.add_row(str(score.entries), str(score.true_entries), f"{score.precision:.1%}",
+              f"{score.objects_counted}" + (f" (seen in {views} views)" if seen is not None else " (all)"),
+              str(score.objects_found), f"{score.recall:.1%}", err)
+    console.print(t)
+    for m in score.matches:
+        d = f"{m.distance_m:.2f} m from {m.object_name}" if m.distance_m is not None else "no such object in the world"
+        console.print(f"  {'true ' if m.true else 'FALSE'} {m.label:<14} ({m.x_m:.2f}, {m.y_m:.2f}): {d}")
+    console.print(f"wrote {out / 'map_score.json'} and {out / 'map_score.png'}")
+    return EXIT_OK
+
+
 COMMANDS: list[Command] = [
     Command(path=("eval",), help="run the paper's simulation trials on a world and write Table I",
             configure=_configure, run=_run),
+    Command(path=("eval", "map"), help="score a mapping tour's table D against the world's ground truth",
+            configure=_configure_map, run=_run_map),
 ]
