@@ -195,18 +195,44 @@ class SaveMaps(Skill):
 
 
 
+def _passable_graph(passable: np.ndarray, resolution_m: float) -> Any:
+    """8-connected graph of the ``passable`` cells (edge weights in metres), for geodesic distances."""
+    from scipy.sparse import coo_matrix
+
+    h, w = passable.shape
+    idx = np.arange(h * w).reshape(h, w)
+    rows, cols, weights = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = passable[max(0, -dr):h - max(0, dr), max(0, -dc):w - max(0, dc)]
+        b = passable[max(0, dr):h - max(0, -dr), max(0, dc):w - max(0, -dc)]
+        both = a & b
+        ia = idx[max(0, -dr):h - max(0, dr), max(0, -dc):w - max(0, dc)][both]
+        ib = idx[max(0, dr):h - max(0, -dr), max(0, dc):w - max(0, -dc)][both]
+        rows.append(ia)
+        cols.append(ib)
+        weights.append(np.full(ia.size, resolution_m * math.hypot(dr, dc)))
+    r, c, wt = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
+    return coo_matrix((np.concatenate([wt, wt]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+                      shape=(h * w, h * w)).tocsr()
+
+
 def coverage_waypoints(grid: OccupancyGrid, start_xy: tuple[float, float], spacing_m: float,
-                       min_clearance_m: float) -> list[tuple[float, float]]:
+                       min_clearance_m: float, passage_clearance_m: float = 0.3) -> list[tuple[float, float]]:
     """Points covering the free space of ``grid`` about ``spacing_m`` apart, in visiting order.
 
-    The points are the freest cell (largest clearance, at least ``min_clearance_m``) of each
-    ``spacing_m`` square of free space connected to ``start_xy``; they are ordered greedily,
-    nearest first, from the start.
+    The free space counted is what the robot can reach from ``start_xy``: cells with at least
+    ``passage_clearance_m`` to the nearest obstacle (a doorway narrower than ``min_clearance_m``
+    on each side still connects the room behind it). Each ``spacing_m`` square of that space
+    gives its freest cell, when that cell keeps ``min_clearance_m``. The points are ordered
+    greedily, nearest first by path length through the free space (not straight-line
+    distance, which sends the robot back and forth through walls).
     """
+    from scipy.sparse.csgraph import dijkstra
+
     free = grid.free_mask()
     clearance_m = ndimage.distance_transform_edt(free) * grid.resolution_m
-    ok = clearance_m >= min_clearance_m
-    labels, _ = ndimage.label(ok, structure=np.ones((3, 3), bool))
+    passable = clearance_m >= min(passage_clearance_m, min_clearance_m)
+    labels, _ = ndimage.label(passable, structure=np.ones((3, 3), bool))
     r0, c0 = grid.world_to_grid(*start_xy)
     if not (bool(grid.in_bounds(r0, c0)) and labels[r0, c0] > 0):
         near = np.argwhere(labels > 0)
@@ -215,22 +241,29 @@ def coverage_waypoints(grid: OccupancyGrid, start_xy: tuple[float, float], spaci
         k = int(np.argmin(np.hypot(near[:, 0] - r0, near[:, 1] - c0)))
         r0, c0 = near[k]
     region = labels == labels[r0, c0]
+    candidate = region & (clearance_m >= min_clearance_m)
     block = max(1, int(round(spacing_m / grid.resolution_m)))
-    points: list[tuple[float, float]] = []
+    cells: list[tuple[int, int]] = []
     for r in range(0, grid.height, block):
         for c in range(0, grid.width, block):
-            sub = np.where(region[r:r + block, c:c + block], clearance_m[r:r + block, c:c + block], -1.0)
+            sub = np.where(candidate[r:r + block, c:c + block], clearance_m[r:r + block, c:c + block], -1.0)
             if sub.max() < 0:
                 continue
             dr, dc = np.unravel_index(int(np.argmax(sub)), sub.shape)
-            x, y = grid.grid_to_world(r + dr, c + dc)
-            points.append((float(x), float(y)))
+            cells.append((r + int(dr), c + int(dc)))
+    if not cells:
+        return []
+    w = grid.width
+    nodes = [int(r0) * w + int(c0)] + [r * w + c for r, c in cells]
+    dist = dijkstra(_passable_graph(region, grid.resolution_m), indices=nodes)[:, nodes]  # (1+P, 1+P)
     ordered: list[tuple[float, float]] = []
-    here = start_xy
-    while points:
-        k = min(range(len(points)), key=lambda i: math.hypot(points[i][0] - here[0], points[i][1] - here[1]))
-        here = points.pop(k)
-        ordered.append(here)
+    left = set(range(1, len(nodes)))
+    here = 0
+    while left:
+        here = min(left, key=lambda j: (dist[here, j], j))
+        left.remove(here)
+        x, y = grid.grid_to_world(*cells[here - 1])
+        ordered.append((float(x), float(y)))
     return ordered
 
 
@@ -247,6 +280,8 @@ class CoverageTour(Skill):
     class Params(SkillParams):
         spacing_m: float = Field(2.0, gt=0.2, le=20.0, description="distance between coverage points")
         min_clearance_m: float = Field(0.5, ge=0.0, le=5.0, description="points keep this far from obstacles")
+        passage_clearance_m: float = Field(0.3, ge=0.0, le=5.0,
+                                           description="narrowest half-width of a passage the tour goes through")
         max_duration_s: float = Field(900.0, gt=0.0, le=7200.0, description="stop touring after this long")
         frame_hz: float = Field(2.0, gt=0.0, le=30.0, description="camera frames per second for perception")
         spin: bool = Field(True, description="turn a full circle at every point")
@@ -259,7 +294,8 @@ class CoverageTour(Skill):
         navigator = services.get("navigator")
         pose = navigator.pose()
         self.points = coverage_waypoints(navigator.costmap.grid, (pose.x_m, pose.y_m),
-                                         self.params.spacing_m, self.params.min_clearance_m)
+                                         self.params.spacing_m, self.params.min_clearance_m,
+                                         self.params.passage_clearance_m)
         self.total = len(self.points)
         self.end_ns = services.clock.now_ns() + round(self.params.max_duration_s * NS_PER_S)
         self.next_frame_ns = services.clock.now_ns()
