@@ -134,7 +134,13 @@ def _run_map(args: argparse.Namespace) -> int:
     from rich.progress import Progress
     from rich.table import Table
 
-    from evaluation.mapscore import plot_score, score_table, seen_objects, trajectory_from_log
+    from evaluation.mapscore import (
+        plot_score,
+        score_table,
+        seen_objects,
+        sweep_min_observations,
+        trajectory_from_log,
+    )
     from mapping.semantic import SemanticMap
     from sim.world import load_world
     from skills import runtime
@@ -158,9 +164,11 @@ def _run_map(args: argparse.Namespace) -> int:
                                        progress=lambda k, n: bar.update(task, completed=k, total=n))
         path = trajectory_from_log(args.log)
     score = score_table(world, table.entries(), seen=seen, views=views, radius_m=args.radius)
+    sweep = sweep_min_observations(world, table.entries(include_tentative=True), seen=seen, radius_m=args.radius)
     out = Path(args.out or f"eval/{Path(args.world).name}-map")
     out.mkdir(parents=True, exist_ok=True)
-    (out / "map_score.json").write_text(json.dumps(score.to_json(), indent=1))
+    doc = {**score.to_json(), "min_observations": table.params.min_observations, "sweep_min_observations": sweep}
+    (out / "map_score.json").write_text(json.dumps(doc, indent=1))
     plot_score(world, score, out / "map_score.png", trajectory=path)
     t = Table(title=f"table D of '{world.name}' ({maps.objects_path})")
     for col in ("entries", "true", "precision", "objects counted", "found", "recall", "mean error"):
@@ -170,6 +178,10 @@ def _run_map(args: argparse.Namespace) -> int:
               f"{score.objects_counted}" + (f" (seen in {views} views)" if seen is not None else " (all)"),
               str(score.objects_found), f"{score.recall:.1%}", err)
     console.print(t)
+    console.print(f"entries reported: seen at least {table.params.min_observations} times. If D reported "
+                  "entries seen at least k times:")
+    console.print("  " + "; ".join(f"k={r['min_observations']}: {r['entries']} entries, precision "
+                                   f"{r['precision']:.0%}, recall {r['recall']:.0%}" for r in sweep))
     for m in score.matches:
         d = f"{m.distance_m:.2f} m from {m.object_name}" if m.distance_m is not None else "no such object in the world"
         console.print(f"  {'true ' if m.true else 'FALSE'} {m.label:<14} ({m.x_m:.2f}, {m.y_m:.2f}): {d}")

@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MapScore", "EntryMatch", "score_table", "seen_objects", "plot_score", "TRUE_RADIUS_M"]
+__all__ = ["MapScore", "EntryMatch", "score_table", "sweep_min_observations", "seen_objects", "plot_score",
+           "TRUE_RADIUS_M"]
 
 #: an entry within this planar distance of an object of its label is true
 TRUE_RADIUS_M = 0.5
@@ -105,6 +106,24 @@ def score_table(world: Any, entries: Iterable[Any], *, seen: set[int] | None = N
         recall=len(found) / len(counted) if counted else 0.0,
         mean_error_m=float(np.mean(errors)) if errors else None, seen_from_log=seen is not None, views=views,
         found=found, missed=missed, matches=matches)
+
+
+def sweep_min_observations(world: Any, entries: Iterable[Any], *, seen: set[int] | None = None,
+                           levels: Sequence[int] = (1, 2, 3, 4, 5, 6), radius_m: float = TRUE_RADIUS_M,
+                           min_size_m: float = 0.2) -> list[dict[str, Any]]:
+    """Precision and recall if D reported only entries seen at least k times, for each k in ``levels``.
+
+    ``entries`` must include the tentative ones (``SemanticMap.entries(include_tentative=True)``).
+    """
+    entries = list(entries)
+    rows = []
+    for k in levels:
+        s = score_table(world, [e for e in entries if e.n_observations >= k], seen=seen, radius_m=radius_m,
+                        min_size_m=min_size_m)
+        rows.append({"min_observations": k, "entries": s.entries, "true_entries": s.true_entries,
+                     "precision": s.precision, "objects_found": s.objects_found, "recall": s.recall,
+                     "mean_error_m": s.mean_error_m})
+    return rows
 
 
 def _perceived_poses(log_path: str | Path) -> list[Any]:

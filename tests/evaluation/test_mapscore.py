@@ -95,3 +95,15 @@ def test_eval_map_command_scores_the_shipped_tour(tmp_path: Path, capsys: pytest
     assert (tmp_path / "map_score.png").stat().st_size > 10_000
     assert main(["eval", "map", "--world", "apartment", "--maps", str(tmp_path / "none")]) == 2
     assert "no table D" in capsys.readouterr().err
+
+
+def test_sweep_over_min_observations(apartment) -> None:  # type: ignore[no-untyped-def]
+    from evaluation.mapscore import sweep_min_observations
+
+    tv = next(o for o in apartment.objects if o.label == "tv")
+    entries = [SimpleNamespace(label="tv", position_m=(*tv.center_m[:2], 0.5), n_observations=5),
+               SimpleNamespace(label="bed", position_m=(0.0, 0.0, 0.3), n_observations=1)]
+    rows = {r["min_observations"]: r for r in sweep_min_observations(apartment, entries, levels=(1, 2, 6))}
+    assert (rows[1]["entries"], rows[1]["precision"]) == (2, 0.5)
+    assert (rows[2]["entries"], rows[2]["precision"], rows[2]["objects_found"]) == (1, 1.0, 1)
+    assert (rows[6]["entries"], rows[6]["objects_found"]) == (0, 0)
