@@ -12,6 +12,7 @@ import io
 import shutil
 import subprocess
 import wave
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -144,13 +145,27 @@ class SimSpeaker:
         self._rate = rate_wpm
         self.said: list[SpokenLine] = []
         self._busy_until_ns = 0
+        self._listeners: list[Callable[[SpokenLine], None]] = []
+
+    def add_listener(self, callback: Callable[[SpokenLine], None]) -> None:
+        """Call ``callback`` with every sentence the robot says (a simulated person hearing it)."""
+        self._listeners.append(callback)
 
     def say(self, text: str) -> None:
         now = self._clock.now_ns()
         audio = espeak(text, self._voice, self._rate) if self._synth else None
         duration = len(audio) / SAMPLE_RATE_HZ if audio is not None else len(text.split()) * 60.0 / self._rate
-        self.said.append(SpokenLine(now, text, duration, audio))
-        self._busy_until_ns = max(self._busy_until_ns, now) + int(duration * NS_PER_S)
+        start = max(self._busy_until_ns, now)
+        line = SpokenLine(now, text, duration, audio)
+        self.said.append(line)
+        self._busy_until_ns = start + int(duration * NS_PER_S)
+        for listener in self._listeners:
+            listener(line)
+
+    @property
+    def busy_until_ns(self) -> int:
+        """When the robot stops speaking (sim time)."""
+        return self._busy_until_ns
 
     def busy(self) -> bool:
         return self._clock.now_ns() < self._busy_until_ns

@@ -3,6 +3,12 @@
 ``Commander(robot, rng).say("take me to the fridge", at_ns=...)`` synthesises the
 sentence with espeak-ng in a voice and speaking rate drawn from ``rng`` and plays it into
 the robot's microphone at that simulated time, so the real speech-to-text hears it.
+
+Like a person, the commander answers the robot: with :meth:`Commander.answer_questions`
+it hears what the robot's speaker says, and when the robot asks a question (a sentence
+ending in "?", such as the mission's "Sorry, I did not understand. Which object should I
+take you to?") it repeats its last request, in the same voice but a little slower, once
+the robot has finished speaking.
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from semnav.clock import NS_PER_S
-from sim.audio import SAMPLE_RATE_HZ, SimMicrophone, espeak
+from sim.audio import SAMPLE_RATE_HZ, SimMicrophone, SimSpeaker, SpokenLine, espeak
 
 __all__ = ["Commander", "Utterance", "VOICES"]
 
@@ -56,11 +62,34 @@ class Commander:
         self._rates = rate_wpm
         self._gain = gain
         self.history: list[Utterance] = []
+        self._repeats_left = 0
 
     def say(self, text: str, at_ns: int) -> Utterance:
         """Schedule ``text`` to be heard from sim time ``at_ns``."""
         voice = self._voices[int(self._rng.integers(len(self._voices)))]
         rate = int(self._rng.integers(self._rates[0], self._rates[1] + 1))
+        return self._speak(text, at_ns, voice, rate)
+
+    def answer_questions(self, speaker: SimSpeaker, *, max_repeats: int = 3, reaction_s: float = 0.8,
+                         slower_wpm: int = 15, min_rate_wpm: int = 120) -> None:
+        """Repeat the last request whenever ``speaker`` (the robot) asks a question.
+
+        The repeat starts ``reaction_s`` after the robot stops speaking, in the same voice,
+        ``slower_wpm`` slower each time (not below ``min_rate_wpm``); at most ``max_repeats``.
+        """
+        self._repeats_left = max_repeats
+
+        def hear(line: SpokenLine) -> None:
+            if not line.text.rstrip().endswith("?") or not self.history or self._repeats_left <= 0:
+                return
+            self._repeats_left -= 1
+            last = self.history[-1]
+            at_ns = speaker.busy_until_ns + round(reaction_s * NS_PER_S)
+            self._speak(last.text, at_ns, last.voice, max(min_rate_wpm, last.rate_wpm - slower_wpm))
+
+        speaker.add_listener(hear)
+
+    def _speak(self, text: str, at_ns: int, voice: str, rate: int) -> Utterance:
         gain = float(self._rng.uniform(*self._gain))
         audio = espeak(text, voice, rate)
         peak = float(np.max(np.abs(audio))) if len(audio) else 1.0

@@ -200,8 +200,9 @@ def prepare_sim(services: Any, world: Any, *, say: str | None, start: Pose2D | N
                 maps: MapFiles, speech_at_s: float = SPEECH_START_S) -> Any:
     """Put a :class:`sim.robot.SimRobot` in ``world`` on ``services`` with a commander saying ``say``.
 
-    Returns the robot. The commander's utterance (with its end time, ground truth for the
-    evaluation) is ``services.config["utterance"]``.
+    Returns the robot. The commander's first utterance (with its end time, ground truth for
+    the evaluation's response time) is ``services.config["utterance"]``; when the robot asks a
+    question the commander repeats it (:meth:`sim.commander.Commander.answer_questions`).
     """
     from sim.camera import CameraConfig
     from sim.commander import Commander
@@ -217,6 +218,7 @@ def prepare_sim(services: Any, world: Any, *, say: str | None, start: Pose2D | N
         commander = Commander(robot.microphone, np.random.default_rng(rng.integers(2**63)))
         at_ns = services.clock.now_ns() + round(speech_at_s * NS_PER_S)
         services.config["utterance"] = commander.say(say, at_ns)
+        commander.answer_questions(robot.speaker)  # a person repeats the request when the robot asks
     services.config["maps_dir"] = str(maps.directory)
     services.config["map_name"] = maps.world
     # The initial pose estimate (what an operator gives AMCL); the mapping tour's map frame is the world's.

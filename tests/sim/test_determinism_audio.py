@@ -106,3 +106,34 @@ def test_replace_world_changes_what_the_camera_sees(apartment, box_room):
     after = robot.ground_truth.last_frame_masks()
     assert before is not None and after is not None and before is not after
     assert before.instance_id.max() > 0 and after.instance_id.max() == 0  # the box room has no objects
+
+
+def test_commander_repeats_the_request_when_the_robot_asks(apartment):
+    clock = SimClock()
+    robot = SimRobot(apartment, clock, np.random.default_rng(0), SMALL_CAMERA)
+    commander = Commander(robot.microphone, np.random.default_rng(4))
+    first = commander.say("take me to the refrigerator", at_ns=1 * S)
+    commander.answer_questions(robot.speaker, max_repeats=2, reaction_s=0.5)
+    clock.advance_ns(4 * S)
+    robot.update(clock.now_ns())
+    robot.speaker.say("Found it! Please follow me.")  # not a question: nothing happens
+    assert commander.history == [first]
+    robot.speaker.say("Sorry, I did not understand. Which object should I take you to?")
+    assert len(commander.history) == 2
+    again = commander.history[1]
+    assert (again.text, again.voice) == (first.text, first.voice) and again.rate_wpm == first.rate_wpm - 15
+    assert again.start_ns == robot.speaker.busy_until_ns + S // 2  # after the robot has finished speaking
+    chunks = []
+    while clock.now_ns() < again.end_ns + S // 2:
+        clock.advance_ns(S // 10)
+        robot.update(clock.now_ns())
+        chunks.append(robot.microphone.read())
+    audio = np.concatenate(chunks)  # from t = 0 (nothing was read before)
+    lo, hi = again.start_ns * 16_000 // S, again.end_ns * 16_000 // S
+    rms = [float(np.sqrt(np.mean(audio[i:i + 1600] ** 2))) for i in range(lo, hi, 1600)]
+    assert max(rms) > 0.05  # the repeat reaches the microphone
+    before = audio[first.end_ns * 16_000 // S + 1600:lo]
+    assert float(np.sqrt(np.mean(before ** 2))) < 0.01  # and nothing in between
+    robot.speaker.say("Which one?")
+    robot.speaker.say("Which one now?")  # the third question exceeds max_repeats
+    assert len(commander.history) == 3
