@@ -87,49 +87,73 @@ def standard_normal(seed, out):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _draws(seed, i0, gauss, uni):  # pragma: no cover (compiled)
+def _draws(seed, i0, gauss, uni, slow):  # pragma: no cover (compiled)
     """Pixels ``i0 + j``: one 64-bit hash of (seed, pixel) gives a normal (ziggurat: bits 0-6 and
-    32-63) and a uniform (bits 7-30, which the ziggurat's first try leaves unused)."""
+    32-63) and a uniform (bits 7-30, which the ziggurat's first try leaves unused).
+
+    The first loop has no branch (the compiler vectorises it): the hashes, the uniforms and the
+    ziggurat's first try, which is taken for about 99 % of the draws; the few that fall outside
+    their layer's box are finished by :func:`_normal` in a second loop (the same value
+    :func:`_normal` gives from the start)."""
     s = np.uint64(seed)
-    for j in range(gauss.shape[0]):
+    n = gauss.shape[0]
+    for j in range(n):
         x = _mix64(s + np.uint64(i0 + j) * _GOLDEN)
         uni[j] = np.float32(np.float64((x >> np.uint64(7)) & np.uint64(0xFFFFFF)) * (1.0 / 16777216.0))
-        gauss[j] = _normal(x)
+        iz = np.int64(x & np.uint64(127))
+        hz = np.int64(np.int32(np.uint32(x >> np.uint64(32))))
+        gauss[j] = np.float32(hz * _WN[iz])
+        slow[j] = x if abs(hz) >= _KN[iz] else np.uint64(0)
+    for j in range(n):
+        if slow[j] != 0:
+            gauss[j] = _normal(slow[j])
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _row_jumps(a, b, jump_ratio, out):  # pragma: no cover (compiled)
+    """out[c] = a depth jump between a[c] and b[c]."""
+    for c in range(out.shape[0]):
+        out[c] = abs(b[c] - a[c]) > jump_ratio * min(a[c], b[c])
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dropout, grazing_cos,
                 keep_below, quantum, out):  # pragma: no cover (compiled)
     """D435-like depth per pixel: one uniform (dropouts) and one normal (error) per pixel, both
-    from one 64-bit hash of (seed, pixel), so a frame's noise depends on its seed alone."""
+    from one 64-bit hash of (seed, pixel), so a frame's noise depends on its seed alone.
+
+    A row at a time, every loop without branches: the row's draws (:func:`_draws`), the depth
+    jumps to the row below (kept for the next row) and along the row, then the pixels."""
     h, w = depth.shape
-    # depth jumps between 4-neighbours, once per pair, in loops without branches
-    jump_h = np.zeros((h, w + 1), np.bool_)  # [r, c + 1]: between pixels (r, c) and (r, c + 1)
-    jump_v = np.zeros((h + 1, w), np.bool_)  # [r + 1, c]: between (r, c) and (r + 1, c)
-    for r in range(h):
-        for c in range(w - 1):
-            a, b = depth[r, c], depth[r, c + 1]
-            jump_h[r, c + 1] = abs(b - a) > jump_ratio * min(a, b)
-    for r in range(h - 1):
-        for c in range(w):
-            a, b = depth[r, c], depth[r + 1, c]
-            jump_v[r + 1, c] = abs(b - a) > jump_ratio * min(a, b)
     gauss = np.empty(w, np.float32)
     uni = np.empty(w, np.float32)
+    slow = np.empty(w, np.uint64)
+    up = np.zeros(w, np.bool_)  # jumps between row r - 1 and row r
+    down = np.zeros(w, np.bool_)  # between row r and row r + 1
+    side = np.zeros(w + 1, np.bool_)  # side[c + 1]: between (r, c) and (r, c + 1); the ends stay False
     inv_quantum = 1.0 / quantum if quantum > 0 else 0.0
     for r in range(h):
-        _draws(seed, r * w, gauss, uni)  # a row at a time, in a tight loop of its own (stays in L1)
+        _draws(seed, r * w, gauss, uni, slow)
+        row = depth[r]
+        if r + 1 < h:
+            _row_jumps(row, depth[r + 1], jump_ratio, down)
+        else:
+            down[:] = False
+        _row_jumps(row[:w - 1], row[1:], jump_ratio, side[1:w])
+        cos_row = cos_inc[r]
+        out_row = out[r]
         for c in range(w):
-            z = depth[r, c]
+            z = row[c]
             u = uni[c]
-            edge = jump_h[r, c] | jump_h[r, c + 1] | jump_v[r, c] | jump_v[r + 1, c]
+            edge = side[c] | side[c + 1] | up[c] | down[c]
             # combined without branching on u (a branch on u < edge_dropout is mispredicted often)
-            ok = ((z >= z_min) & (z <= z_max) & (abs(cos_inc[r, c]) >= grazing_cos) & (u < keep_below)
+            ok = ((z >= z_min) & (z <= z_max) & (abs(cos_row[c]) >= grazing_cos) & (u < keep_below)
                   & ~(edge & (u < edge_dropout)))
             zz = z + gauss[c] * k_sigma * z * z
             if quantum > 0:
                 zz = np.floor(zz * inv_quantum + 0.5) * quantum
-            out[r, c] = zz if ok else np.float32(0.0)
+            out_row[c] = zz if ok else np.float32(0.0)
+        up, down = down, up
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -438,6 +462,9 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, tri_patch,
     nc = nbx + 1
     run_end = np.empty(nbx, np.int64)  # per block row: kept runs [bx, run_end[bx]) of one patch
     coef = np.empty((nbx, 20))
+    rgb0 = np.empty(3, np.float32)
+    light = np.empty(width)  # scratch of the kept runs
+    texel = np.empty(width, np.int64)
     for by in range(nby):  # the kept blocks, a block row at a time
         v_lo, v_hi = by * step, min((by + 1) * step, height)
         bx = 0
@@ -498,34 +525,62 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, tri_patch,
                 u1, u2 = tri_uv[tri, 1, 0] - u0, tri_uv[tri, 2, 0] - u0
                 v1, v2 = tri_uv[tri, 1, 1] - v0, tri_uv[tri, 2, 1] - v0
                 w, h, t_off = tex_w[t], tex_h[t], tex_off[t]
-                for u in range(u_lo, u_hi):
-                    i = v * width + u
-                    inv_det = 1.0 / (det_v0 + u * det_u)
-                    depth_out[i] = t_num * inv_det
-                    cos_i = abs(nd_v0 + u * nd_u) * inv_len[i]
-                    cos_out[i] = cos_i
-                    light = lit + headlight * cos_i
-                    r, gg, b = r0 * light, g0 * light, b0 * light
-                    if tex >= 0:
-                        b1 = (bu_v0 + u * bu_u) * inv_det
-                        b2 = (bv_v0 + u * bv_u) * inv_det
-                        tu = u0 + u1 * b1 + u2 * b2
-                        tv = v0 + v1 * b1 + v2 * b2
-                        tu -= np.floor(tu)
-                        tv -= np.floor(tv)
-                        base = t_off + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
-                        r *= _UNIT[tex_data[base]]
-                        gg *= _UNIT[tex_data[base + 1]]
-                        b *= _UNIT[tex_data[base + 2]]
-                    x = r * 255.0 + 0.5
-                    color_out[i, 0] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
-                    x = gg * 255.0 + 0.5
-                    color_out[i, 1] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
-                    x = b * 255.0 + 0.5
-                    color_out[i, 2] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
-                    inst_out[i] = ins
-                    cls_out[i] = cls
+                i0 = v * width + u_lo
+                n = u_hi - u_lo
+                rgb0[0], rgb0[1], rgb0[2] = r0, g0, b0
+                _shade_run(float(u_lo), det_v0, det_u, bu_v0, bu_u, bv_v0, bv_u, nd_v0, nd_u, t_num, lit, headlight,
+                           rgb0, tex >= 0, u0, v0, u1, u2, v1, v2, w, h, t_off, tex_data, ins, cls, light, texel,
+                           inv_len[i0:i0 + n], depth_out[i0:i0 + n], cos_out[i0:i0 + n], color_out[i0:i0 + n],
+                           inst_out[i0:i0 + n], cls_out[i0:i0 + n])
                 bx = e
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _shade_run(u_lo, det_v0, det_u, bu_v0, bu_u, bv_v0, bv_u, nd_v0, nd_u, t_num, lit, headlight, rgb0, textured,
+               u0, v0, u1, u2, v1, v2, w, h, t_off, tex_data, ins, cls, light, texel, inv_len, depth_out, cos_out,
+               color_out, inst_out, cls_out):  # pragma: no cover (compiled)
+    """The pixels of one kept run along a pixel row (the slices start at its first pixel).
+
+    Every loop counts from 0, has no branch and stores to one stride, so the compiler
+    vectorises it: geometry and light (into the scratch ``light``, and the texel offsets into
+    ``texel``), then each colour channel on its own, then the masks."""
+    n = depth_out.shape[0]
+    if textured:
+        for j in range(n):
+            u = u_lo + j
+            inv_det = 1.0 / (det_v0 + u * det_u)
+            depth_out[j] = t_num * inv_det
+            cos_i = abs(nd_v0 + u * nd_u) * inv_len[j]
+            cos_out[j] = cos_i
+            light[j] = lit + headlight * cos_i
+            b1 = (bu_v0 + u * bu_u) * inv_det
+            b2 = (bv_v0 + u * bv_u) * inv_det
+            tu = u0 + u1 * b1 + u2 * b2
+            tv = v0 + v1 * b1 + v2 * b2
+            tu -= np.floor(tu)
+            tv -= np.floor(tv)
+            texel[j] = t_off + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
+        for c in range(3):
+            k = rgb0[c]
+            for j in range(n):
+                x = k * light[j] * _UNIT[tex_data[texel[j] + c]] * 255.0 + 0.5
+                color_out[j, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+    else:
+        for j in range(n):
+            u = u_lo + j
+            inv_det = 1.0 / (det_v0 + u * det_u)
+            depth_out[j] = t_num * inv_det
+            cos_i = abs(nd_v0 + u * nd_u) * inv_len[j]
+            cos_out[j] = cos_i
+            light[j] = lit + headlight * cos_i
+        for c in range(3):
+            k = rgb0[c]
+            for j in range(n):
+                x = k * light[j] * 255.0 + 0.5
+                color_out[j, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+    for j in range(n):
+        inst_out[j] = ins
+        cls_out[j] = cls
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
