@@ -39,7 +39,7 @@ def test_noisy_views_of_two_objects_give_two_entries_near_the_truth() -> None:
 
 
 def test_two_same_label_objects_in_one_frame_stay_apart() -> None:
-    d = SemanticMap()
+    d = SemanticMap(SemanticMapParams(min_observations=2))
     for k in range(3):
         d.update([obs("chair", 0.0, 0.0), obs("chair", 0.5, 0.0)], k)
     assert len(d.entries("chair")) == 2
@@ -63,9 +63,12 @@ def test_drifting_duplicates_are_merged() -> None:
 
 def test_tentative_entries_are_not_reported_and_low_confidence_is_ignored() -> None:
     d = SemanticMap()
-    d.update([obs("cup", 1, 1)], 0)
+    k = d.params.min_observations
+    assert k > 1
+    for t in range(k - 1):
+        d.update([obs("cup", 1, 1)], t)
     assert d.query("cup") is None and len(d.entries(include_tentative=True)) == 1
-    d.update([obs("cup", 1, 1)], 1)
+    d.update([obs("cup", 1, 1)], k)
     assert d.query("cup") is not None
     d.update([obs("bed", 3, 3, conf=0.1)] * 3, 2)
     assert d.entries("bed", include_tentative=True) == []
@@ -106,7 +109,7 @@ def test_an_object_in_view_but_not_detected_is_forgotten() -> None:
 
 
 def test_occluded_or_out_of_view_objects_are_kept() -> None:
-    d = SemanticMap(SemanticMapParams(forget_after_misses=2))
+    d = SemanticMap(SemanticMapParams(forget_after_misses=2, min_observations=2))
     for k in range(3):
         d.update([obs("vase", 2.0, 0.0, z=0.5), obs("clock", -2.0, 0.0, z=0.5)], k)
     T = _camera_looking_along_x()

@@ -7,7 +7,7 @@ import py_trees
 from py_trees.common import Status
 
 from mapping.grid import OccupancyGrid
-from mapping.semantic import MapObservation, SemanticMap
+from mapping.semantic import MapObservation, SemanticMap, SemanticMapParams
 from orchestrator.services import Services
 from planning.navigator import Navigator, NavigatorParams
 from semnav.clock import SimClock
@@ -33,7 +33,7 @@ def _look_up(nearest: bool) -> list[float]:
     services = Services(clock=clock)
     nav = Navigator(KinematicRobot(grid, clock, start), grid, None, clock,
                     NavigatorParams(odom_in_map=(start.x_m, start.y_m, start.yaw_rad)))
-    table = SemanticMap()
+    table = SemanticMap(SemanticMapParams(min_observations=2))
     # plant A across the wall (1.2 m away as the crow flies, ~7 m by the door), seen more often;
     # plant B in the robot's room, 3 m away
     a = MapObservation("potted plant", 0.9, np.array([4.7, 0.5, 0.4]))
