@@ -364,7 +364,7 @@ class RecordingRobot:
 
     def __init__(self, inner: Robot, telemetry: Telemetry, backend: str = "", camera_hz: float = 1.0,
                  encode_in_background: bool | None = None) -> None:
-        from orchestrator.channels import RateLimiter
+        from semnav.channels import RateLimiter
 
         self.inner = inner
         self.telemetry = telemetry
@@ -499,7 +499,7 @@ class RecordingRobot:
 
     def _publish_camera(self, frame: RGBDFrame) -> None:
         # What Foxglove shows of the frames the tree looked at (JPEG colour, millimetre depth).
-        from orchestrator import channels
+        from semnav import channels
 
         now = self.clock.now_ns()
         self.telemetry.publish("/camera/color", channels.compressed_image(frame.color, frame.stamp_ns), now)

@@ -604,7 +604,7 @@ def check_channels(log: LogContents) -> dict[str, int]:
     Raises:
         LogError: the first message that does not match, naming its topic.
     """
-    from orchestrator.channels import validate_message
+    from semnav.channels import validate_message
 
     checked: dict[str, int] = {}
     for topic, messages in log.messages.items():

@@ -2,8 +2,8 @@
 
 Modules (imported by name; this package imports none of them, so ``semnav --help`` stays fast):
 ``planning.navigator`` (the facade skills use), ``planning.costmap``, ``planning.astar``,
-``planning.dwa``, ``planning.progress``, ``planning.recovery``, ``planning.movingai``,
-``planning.messages``. See docs/navigation.md.
+``planning.dwa``, ``planning.progress``, ``planning.recovery``, ``planning.movingai``.
+The navigator's Foxglove messages come from :mod:`semnav.channels`. See docs/navigation.md.
 """
 
 __all__: list[str] = []

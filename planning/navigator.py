@@ -33,10 +33,10 @@ from mapping.localization import LocalizationParams, ParticleFilter
 from planning.astar import GlobalPlanner, PlannerParams, PlanResult, PlanStatus
 from planning.costmap import INSCRIBED, NO_INFORMATION, Costmap, CostmapParams
 from planning.dwa import ControlStatus, DWAController, DWAParams
-from planning.messages import grid_msg, plan_msg, pose_in_frame_msg, tf_msg
 from planning.progress import OscillationDetector, ProgressChecker, ProgressParams
 from planning.recovery import BackUp, ClearCostmap, RecoveryAction, RotateInPlace, Wait
 from robot.interface import Odometry, RGBDFrame, Robot
+from semnav.channels import cost_grid, frame_transforms, pose_in_frame, poses_in_frame
 from semnav.clock import NS_PER_S, Clock
 from semnav.geometry import Pose2D, se3_from_pose2d
 from semnav.telemetry import NullTelemetry, Telemetry
@@ -425,7 +425,7 @@ class Navigator:
             self._plan = result
             self.controller.set_path(result.path, result.goal)  # type: ignore[arg-type]
             self._state = NavState.DRIVING
-            self.telemetry.publish("/plan", plan_msg(result.path, now), now)
+            self.telemetry.publish("/plan", poses_in_frame(result.path[:, :3], now), now)
             return
         # a failed periodic replan keeps the old path unless that one is blocked now
         if not initial and self._plan is not None and not self._path_blocked(pose):
@@ -469,14 +469,14 @@ class Navigator:
     def _publish(self, pose: Pose2D, odom: Odometry, now: int) -> None:
         if now >= self._next_pose_pub_ns:
             self._next_pose_pub_ns = now + int(NS_PER_S / self.params.pose_publish_hz)
-            self.telemetry.publish("/robot/pose", pose_in_frame_msg(pose, now), now)
+            self.telemetry.publish("/robot/pose", pose_in_frame(pose, now), now)
             T_bc = self._last_frame.T_base_camera if self._last_frame is not None else None
-            self.telemetry.publish("/tf", tf_msg(se3_from_pose2d(self.T_map_odom()), se3_from_pose2d(odom.pose),
-                                                 T_bc, now), now)
+            self.telemetry.publish("/tf", frame_transforms(now, odom_base=odom.pose, map_odom=self.T_map_odom(),
+                                                           T_base_camera=T_bc), now)
         if now >= self._next_costmap_pub_ns:
             self._next_costmap_pub_ns = now + int(self.params.costmap_publish_period_s * NS_PER_S)
             cm = self.costmap
-            self.telemetry.publish("/costmap", grid_msg(cm.costs, cm.resolution_m, cm.grid.origin, now), now)
+            self.telemetry.publish("/costmap", cost_grid(cm.costs, cm.resolution_m, cm.grid.origin, now), now)
 
 
 class _Sensing(RecoveryAction):

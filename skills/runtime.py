@@ -267,8 +267,8 @@ def register_factories(services: Any, maps: MapFiles, *, touring: bool, model_ca
 
     def navigator(s: Any) -> Any:
         from mapping.grid import load_map_yaml
-        from orchestrator.channels import occupancy_grid
         from planning.navigator import Navigator, NavigatorParams
+        from semnav.channels import occupancy_grid
 
         init: Pose2D = s.config.get("initial_pose") or Pose2D(0.0, 0.0, 0.0)
         params = NavigatorParams(odom_in_map=(init.x_m, init.y_m, init.yaw_rad))

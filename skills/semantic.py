@@ -14,8 +14,8 @@ from typing import Any
 from py_trees.common import Status
 from pydantic import Field
 
-from orchestrator.channels import Box2D, image_annotations
 from orchestrator.skill import Skill, SkillParams
+from semnav.channels import Box2D, image_annotations
 from semnav.clock import NS_PER_S
 from semnav.geometry import se3_from_pose2d
 

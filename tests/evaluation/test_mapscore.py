@@ -10,8 +10,8 @@ from types import SimpleNamespace
 import pytest
 
 from evaluation.mapscore import score_table, seen_objects
-from orchestrator.channels import image_annotations, pose_in_frame
 from orchestrator.recorder import McapRecorder
+from semnav.channels import image_annotations, pose_in_frame
 from semnav.errors import ConfigError
 from semnav.geometry import Pose2D
 from sim.world import load_world

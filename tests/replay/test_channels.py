@@ -11,8 +11,8 @@ from mcap.reader import make_reader
 from mcap_protobuf.writer import Writer
 
 from mapping.grid import OccupancyGrid
-from orchestrator import channels as ch
 from robot.interface import CameraIntrinsics
+from semnav import channels as ch
 from semnav.errors import InputError, LogError
 from semnav.geometry import Pose2D, se3_from_pose2d
 
@@ -148,3 +148,12 @@ def test_every_channel_of_a_recorded_run_validates(tmp_path):
                 "/camera/color", "/camera/depth", "/camera/info"}
     assert expected <= set(checked)
     assert all(n > 0 for n in checked.values())
+
+
+def test_cost_grid_keeps_nav2_costs_as_uint8() -> None:
+    costs = np.array([[0, 128], [253, 255]], dtype=np.uint8)
+    msg = ch.cost_grid(costs, 0.05, Pose2D(1.0, 2.0, 0.0), STAMP)
+    assert (msg.column_count, msg.row_stride, msg.cell_stride) == (2, 2, 1)
+    assert msg.fields[0].name == "cost" and np.frombuffer(msg.data, np.uint8).tolist() == [0, 128, 253, 255]
+    with pytest.raises(InputError, match="must be 2-D"):
+        ch.cost_grid(np.zeros(3, np.uint8), 0.05, Pose2D(0, 0, 0), STAMP)

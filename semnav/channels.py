@@ -1,10 +1,11 @@
 """Builders of the Foxglove messages semnav publishes, and a validator for logged messages.
 
 Every module that publishes a Foxglove well-known type (see the channels table in
-``docs/ARCHITECTURE.md``) can build it here from semnav's own types instead of filling
-protobuf fields by hand. The builders are pure functions: they take the data and a stamp
-in nanoseconds and return a ``foxglove_schemas_protobuf`` message ready for
-``Telemetry.publish``.
+``docs/ARCHITECTURE.md``) builds it here from semnav's own types instead of filling
+protobuf fields by hand; it lives in the kernel so that modules (``planning``,
+``mapping``, ...), skills and the orchestrator share one set of builders. The builders
+are pure functions: they take the data and a stamp in nanoseconds and return a
+``foxglove_schemas_protobuf`` message ready for ``Telemetry.publish``.
 
 :func:`validate_message` checks one message read back from an MCAP file against the schema
 stored *in that file*: protobuf messages are decoded with the file's descriptor set and
@@ -72,6 +73,7 @@ __all__ = [
     "pose_in_frame",
     "poses_in_frame",
     "occupancy_grid",
+    "cost_grid",
     "scene_update",
     "compressed_image",
     "camera_calibration",
@@ -284,6 +286,27 @@ def occupancy_grid(grid: Any, stamp_ns: int, frame_id: str = MAP_FRAME, field_na
         row_stride=w,
         cell_stride=1,
         fields=[PackedElementField(name=field_name, offset=0, type=PackedElementField.NumericType.INT8)],
+        data=data.tobytes(),
+    )
+
+
+def cost_grid(costs: NDArray[np.uint8], resolution_m: float, origin: Pose2D, stamp_ns: int,
+              frame_id: str = MAP_FRAME, field_name: str = "cost") -> Grid:
+    """``/costmap``: (H, W) uint8 Nav2 costs (0 free .. 253 inscribed, 254 lethal, 255 unknown),
+    row 0 at ``origin``, as a ``foxglove.Grid`` with one UINT8 field."""
+    data = np.ascontiguousarray(costs, dtype=np.uint8)
+    if data.ndim != 2:
+        raise InputError(f"a cost grid must be 2-D, got shape {data.shape}")
+    h, w = data.shape
+    return Grid(
+        timestamp=timestamp(stamp_ns),
+        frame_id=frame_id,
+        pose=pose_from_pose2d(Pose2D(origin.x_m, origin.y_m, origin.yaw_rad)),
+        column_count=w,
+        cell_size=Vector2(x=resolution_m, y=resolution_m),
+        row_stride=w,
+        cell_stride=1,
+        fields=[PackedElementField(name=field_name, offset=0, type=PackedElementField.NumericType.UINT8)],
         data=data.tobytes(),
     )
 
