@@ -49,7 +49,7 @@ class SemanticMapParams(BaseModel):
     merge_radius_m: float = Field(0.35, gt=0, description="same-label entries this near are merged")
     min_confidence: float = Field(0.3, ge=0, le=1, description="observations below this are ignored")
     min_observations: int = Field(
-        4, ge=1, description="entries seen fewer times are tentative: not reported by query/entries (see docs/perception.md)"
+        4, ge=1, description="entries seen fewer times are tentative: not reported by query/entries"
     )
     forget_after_misses: int = Field(
         4, ge=1, description="consecutive contradicting views that remove an entry (at least half its observations)"

@@ -72,7 +72,7 @@ def _frames(args: argparse.Namespace):  # type: ignore[no-untyped-def]
             worlds = args.worlds if args.worlds.is_dir() else None
             with Progress() as bar:
                 task = bar.add_task(f"rendering {args.frames} randomized frames (seed {seed})", total=args.frames)
-                generate_cache(path, args.frames, seed, worlds, progress=lambda n: bar.update(task, completed=n))
+                generate_cache(path, args.frames, seed, worlds, progress=lambda n, t=task: bar.update(t, completed=n))
         paths.append(path)
     return load_cache(paths)
 

@@ -723,7 +723,8 @@ def _photometric(img: NDArray[np.uint8], rng: np.random.Generator) -> NDArray[np
     return (np.clip(x, 0, 1) * 255).astype(np.uint8)
 
 
-def _camera_pose(rng: np.random.Generator, room: NDArray[np.float64], target: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+def _camera_pose(rng: np.random.Generator, room: NDArray[np.float64],
+                 target: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
     """An optical-frame pose (camera -> world) looking roughly at ``target``, and the camera height.
 
     Most views are robot-like (the D435i 0.38-0.52 m above the floor, pitched a little down,

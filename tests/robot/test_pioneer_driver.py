@@ -9,7 +9,6 @@ import tty
 
 import numpy as np
 import pytest
-from tests.robot.robot_helpers import wait_for
 
 from robot.interface import VelocityLimits
 from robot.pioneer.driver import LinkLost, PioneerDriver
@@ -18,6 +17,7 @@ from robot.pioneer.protocol import Command
 from robot.pioneer.sip import EncoderOdometry
 from semnav.clock import WallClock
 from semnav.errors import DriverError
+from tests.robot.robot_helpers import wait_for
 
 
 def test_full_handshake_opens_and_configures(fake: FakeArcos, clock: WallClock) -> None:

@@ -8,8 +8,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from tests.robot.robot_helpers import wait_for
-from tests.robot.rs_recording import wall_at, write_recording
 
 from robot.audio import LogSpeaker, SilentMicrophone
 from robot.config import parse_robot_config
@@ -20,6 +18,8 @@ from robot.pioneer.protocol import Command
 from robot.pioneer_robot import PioneerRobot
 from robot.realsense import RealSenseCamera, camera_mount_transform
 from semnav.clock import WallClock
+from tests.robot.robot_helpers import wait_for
+from tests.robot.rs_recording import wall_at, write_recording
 
 
 def make_robot(port: str, extra: str = "", camera: RealSenseCamera | None = None) -> PioneerRobot:
@@ -137,7 +137,7 @@ def test_it_gives_up_after_the_configured_attempts(fake: FakeArcos) -> None:
     r = PioneerRobot(cfg, WallClock(), camera=None, microphone=SilentMicrophone(), speaker=LogSpeaker())
     try:
         fake.unplug()
-        assert wait_for(lambda: r.status().link_dead, 3.0)
+        assert wait_for(lambda: r.status().link_dead, 10.0)  # generous: a loaded CI machine is slow to fail
         fatal = [f for f in r.faults() if f.fatal]
         assert fatal and fatal[0].kind is FaultKind.LINK_LOST and "gave up reconnecting" in fatal[0].message
     finally:

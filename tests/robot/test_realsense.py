@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.robot.rs_recording import CX, FX, H, W, wall_at, write_recording
 
 from robot.realsense import RealSenseCamera, camera_mount_transform, list_cameras
 from semnav.clock import WallClock
 from semnav.errors import DriverError
+from tests.robot.rs_recording import CX, FX, H, W, wall_at, write_recording
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,7 @@ def test_playback_gives_aligned_metric_rgbd_frames(recording: Path) -> None:
             frames.append(f)
         # poll() drains to the newest frame, so a busy machine may skip some of the 6 recorded ones
         assert 1 <= len(frames) <= 6
-        assert all(a.stamp_ns < b.stamp_ns for a, b in zip(frames, frames[1:]))
+        assert all(a.stamp_ns < b.stamp_ns for a, b in zip(frames, frames[1:], strict=False))
         f = frames[-1]
         assert f.color.shape == (H, W, 3) and f.color.dtype == np.uint8
         assert f.depth_m.shape == (H, W) and f.depth_m.dtype == np.float32

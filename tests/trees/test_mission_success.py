@@ -41,5 +41,6 @@ def test_mission_reaches_the_dining_table(mission: Any, apartment: Any) -> None:
     space = GroundTruthSpace(ground_truth_grid(apartment), 0.26)
     end = m.robot.ground_truth.pose
     # at one of the apartment's tables (COCO's "dining table" covers the coffee table and desks too)
-    assert min(goal_of_object(space, t).distance_m(end.x_m, end.y_m) for t in apartment.objects_of("dining table")) < 0.5
+    tables = apartment.objects_of("dining table")
+    assert min(goal_of_object(space, t).distance_m(end.x_m, end.y_m) for t in tables) < 0.5
     assert m.robot.ground_truth.collision_count == 0
