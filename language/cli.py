@@ -120,9 +120,9 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     p.add_argument("--spoken-repeat", type=int, default=d.spoken_repeat,
                    help="how often each spoken command is seen per epoch")
-    p.add_argument("--spoken", default=None, metavar="FILE",
-                   help="transcripts of spoken training commands from 'semnav train speech-data' (default: the "
-                        "committed language/data/spoken_commands.jsonl; 'none': text only)")
+    p.add_argument("--spoken", nargs="+", default=None, metavar="FILE",
+                   help="transcripts of spoken training commands from 'semnav train speech-data' (default: every "
+                        "committed language/data/spoken_commands*.jsonl; 'none': text only)")
 
 
 def _run_train(args: argparse.Namespace) -> int:
@@ -137,19 +137,20 @@ def _run_train(args: argparse.Namespace) -> int:
         _error("--per-class and --epochs must be at least 1 and --negatives at least 0")
         return EXIT_INVALID
     torch.set_num_threads(max(1, args.threads))
-    from language.speechdata import DEFAULT_SPOKEN_PATH, read_spoken
+    from language.speechdata import default_spoken_files, read_spoken
     from semnav.errors import InputError
 
     spoken = []
-    spoken_name = ""
-    if args.spoken != "none":
-        path = Path(args.spoken) if args.spoken else DEFAULT_SPOKEN_PATH
-        try:
-            _, spoken = read_spoken(path)
-        except InputError as exc:
-            _error(str(exc))
-            return EXIT_INVALID
-        spoken_name = path.name
+    names = []
+    if args.spoken != ["none"]:
+        for path in [Path(f) for f in args.spoken] if args.spoken else default_spoken_files():
+            try:
+                spoken.extend(read_spoken(path)[1])
+            except InputError as exc:
+                _error(str(exc))
+                return EXIT_INVALID
+            names.append(path.name)
+    spoken_name = ", ".join(names)
     out = args.out or default_weights_path()
     config = TrainConfig(seed=args.seed, per_class=args.per_class, negatives=args.negatives, epochs=args.epochs,
                          spoken_repeat=max(1, args.spoken_repeat))
@@ -173,7 +174,8 @@ def _run_train(args: argparse.Namespace) -> int:
 # --- train speech-data ----------------------------------------------------------------------
 def _configure_speech_data(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None,
-                   help="where to write the transcripts (default: the committed language/data/spoken_commands.jsonl)")
+                   help="where to write the transcripts (default: language/data/spoken_commands.jsonl for seed 0, "
+                        "spoken_commands_seed{N}.jsonl for seed N)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--per-class", type=int, default=25, help="spoken training commands per COCO class")
     p.add_argument("--negatives", type=int, default=250, help="spoken training commands naming no object")
@@ -183,7 +185,7 @@ def _configure_speech_data(p: argparse.ArgumentParser) -> None:
 def _run_speech_data(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from language.speechdata import DEFAULT_SPOKEN_PATH, TRAINING_VOICES, make_spoken_set, write_spoken
+    from language.speechdata import TRAINING_VOICES, make_spoken_set, spoken_path, write_spoken
     from language.stt import WhisperSpeechToText
     from language.tts import TextToSpeech
     from semnav.errors import DriverError, ModelError
@@ -191,7 +193,7 @@ def _run_speech_data(args: argparse.Namespace) -> int:
     if args.per_class < 1 or args.negatives < 0:
         _error("--per-class must be at least 1 and --negatives at least 0")
         return EXIT_INVALID
-    out = args.out or DEFAULT_SPOKEN_PATH
+    out = args.out or spoken_path(args.seed)
     try:
         stt = WhisperSpeechToText(cpu_threads=max(1, args.threads))
         tts = TextToSpeech(speak_aloud=False)
@@ -225,6 +227,9 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--window", choices=("speech", "full"), default="speech",
                    help="whisper window for --speech: the speech only (default) or faster-whisper's 30 s")
     p.add_argument("--stt-threads", type=int, default=1, help="whisper CPU threads for --speech")
+    p.add_argument("--alternatives", type=int, default=1, metavar="K",
+                   help="classify whisper's K best transcripts and keep the most confident (default 1: the best "
+                        "transcript only; at most --beam-size)")
     p.add_argument("--json", type=Path, default=None, help="also write all figures to this JSON file")
 
 
@@ -253,7 +258,7 @@ def _run_eval(args: argparse.Namespace) -> int:
 
     from language.evaluate import default_heldout, evaluate_speech, evaluate_text, huric_examples
     from language.intent import IntentClassifier
-    from semnav.errors import InputError, ModelError
+    from semnav.errors import ConfigError, InputError, ModelError
 
     console = Console()
     huric_root = args.huric or _default_huric()
@@ -282,13 +287,18 @@ def _run_eval(args: argparse.Namespace) -> int:
         pool = clean + huric
         pick = rng.choice(len(pool), size=min(args.speech, len(pool)), replace=False)
         examples = [pool[int(i)] for i in pick]
-        stt = create_stt("whisper", beam_size=args.beam_size, window=args.window,
-                         cpu_threads=max(1, args.stt_threads))
+        try:
+            stt = create_stt("whisper", beam_size=args.beam_size, window=args.window,
+                             cpu_threads=max(1, args.stt_threads), alternatives=args.alternatives)
+        except ConfigError as exc:
+            _error(str(exc))
+            return EXIT_INVALID
         tts = TextToSpeech(speak_aloud=False)
         with Progress(console=console) as bar:
             task = bar.add_task("synthesize, recognise, classify", total=len(examples))
             report = evaluate_speech(classifier, stt, tts, examples, rng,
-                                     progress=lambda done, total: bar.update(task, completed=done))
+                                     progress=lambda done, total: bar.update(task, completed=done),
+                                     use_alternatives=args.alternatives > 1)
         _print_scores(console, f"from synthesized speech: {len(examples)} commands, WER "
                       f"{100 * report.wer:.1f} %, STT real-time factor {report.real_time_factor:.2f}",
                       {"whisper + classifier": report.scores})

@@ -198,8 +198,14 @@ def evaluate_speech(
     rates_wpm: tuple[int, int] = (130, 190),
     timer: Callable[[], float] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    use_alternatives: bool = False,
 ) -> SpeechReport:
-    """Speak each example with a random voice and rate, recognise it, classify the transcript."""
+    """Speak each example with a random voice and rate, recognise it, classify the transcript.
+
+    With ``use_alternatives`` every transcript of the recogniser's n-best is classified and
+    the most confident result counts (:meth:`IntentClassifier.classify_alternatives`); the
+    word error rate is always that of the best transcript.
+    """
     import time
 
     timer = timer or time.perf_counter
@@ -211,7 +217,10 @@ def evaluate_speech(
         audio, sr = tts.synthesize(ex.text, voice=voice, rate_wpm=rate, pitch=pitch)
         heard = stt.transcribe(audio, sr)
         t0 = timer()
-        result = classifier.classify(heard.text)
+        if use_alternatives and len(heard.alternatives) > 1:
+            result = classifier.classify_alternatives([t for t, _ in heard.alternatives])
+        else:
+            result = classifier.classify(heard.text)
         classify_s = timer() - t0
         cases.append(SpeechCase(ex.text, ex.label, voice, rate, heard.text, result.label, heard.audio_s,
                                 heard.decode_s, classify_s))

@@ -242,6 +242,21 @@ class IntentClassifier:
         """The COCO object ``text`` asks for, or label None when not understood."""
         return self.classify_batch([text])[0]
 
+    def classify_alternatives(self, texts: list[str]) -> IntentResult:
+        """The most confident reading of several transcripts of one utterance (a recogniser's n-best).
+
+        Each transcript is classified and the result with the highest probability wins; its
+        ``text`` says which transcript that was. On 2 × 200 synthesized commands, whisper's
+        5 best with this rule scored 1 and 0.5 points above its best transcript alone
+        (docs/language.md).
+
+        Raises:
+            InputError: ``texts`` is empty or holds something that is not a command.
+        """
+        if not texts:
+            raise InputError("classify_alternatives needs at least one transcript")
+        return max(self.classify_batch(texts), key=lambda r: r.probability)
+
     def classify_batch(self, texts: list[str]) -> list[IntentResult]:
         """:meth:`classify` for several commands at once (faster per command)."""
         for text in texts:

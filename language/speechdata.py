@@ -33,6 +33,8 @@ if TYPE_CHECKING:
 __all__ = [
     "TRAINING_VOICES",
     "DEFAULT_SPOKEN_PATH",
+    "default_spoken_files",
+    "spoken_path",
     "SpokenCommand",
     "make_spoken_set",
     "write_spoken",
@@ -49,7 +51,24 @@ TRAINING_VOICES: tuple[str, ...] = (
 """espeak-ng voices the training commands are spoken in: the evaluation's seven and four more."""
 
 DEFAULT_SPOKEN_PATH = Path(__file__).resolve().parent / "data" / "spoken_commands.jsonl"
-"""The committed transcripts that ``semnav train intent`` uses by default."""
+"""Where ``semnav train speech-data`` writes by default (the first committed set, seed 0)."""
+
+
+def spoken_path(seed: int) -> Path:
+    """The committed file for the spoken set of ``seed``: ``spoken_commands.jsonl`` for seed 0,
+    ``spoken_commands_seed{seed}.jsonl`` otherwise."""
+    name = "spoken_commands.jsonl" if seed == 0 else f"spoken_commands_seed{seed}.jsonl"
+    return DEFAULT_SPOKEN_PATH.parent / name
+
+
+def default_spoken_files() -> list[Path]:
+    """The committed transcript files ``semnav train intent`` reads by default.
+
+    Every ``spoken_commands*.jsonl`` in ``language/data/`` (one per ``speech-data`` seed),
+    in name order.
+    """
+    return sorted(DEFAULT_SPOKEN_PATH.parent.glob("spoken_commands*.jsonl"))
+
 
 _SEED_OFFSET = 104_729  # keeps these draws apart from the text training set of the same seed
 _MAX_LINES = 100_000

@@ -21,3 +21,24 @@ def test_word_error_rate() -> None:
     assert word_error_rate(["take me to the fridge"], ["Take me to the fridge."]) == 0.0
     assert word_error_rate(["take me to the fridge"], ["take me to fridge"]) == pytest.approx(1 / 5)
     assert word_error_rate(["a b", "c d e"], ["a x", "c d e f"]) == pytest.approx(2 / 5)
+
+
+def test_speech_with_alternatives_keeps_the_most_confident(classifier, voice) -> None:
+    import numpy as np
+
+    from language.datagen import Example
+    from language.evaluate import SPEECH_VOICES, evaluate_speech
+    from language.stt import create_stt
+
+    stt = create_stt("whisper", alternatives=3, cpu_threads=1)
+    examples = [Example("take me to the fridge", "refrigerator", "test"), Example("where is the sofa", "couch", "test")]
+    report = evaluate_speech(classifier, stt, voice, examples, np.random.default_rng(0), use_alternatives=True)
+    assert [c.predicted for c in report.cases] == ["refrigerator", "couch"]
+    rng = np.random.default_rng(0)  # the same draws of voice, rate and pitch
+    for case, ex in zip(report.cases, examples, strict=True):
+        spoken = (SPEECH_VOICES[int(rng.integers(len(SPEECH_VOICES)))], int(rng.integers(130, 191)),
+                  int(rng.integers(35, 66)))
+        assert (case.voice, case.rate_wpm) == spoken[:2]
+        heard = stt.transcribe(*voice.synthesize(ex.text, voice=spoken[0], rate_wpm=spoken[1], pitch=spoken[2]))
+        assert len(heard.alternatives) > 1 and case.transcript == heard.text
+        assert case.predicted == classifier.classify_alternatives([t for t, _ in heard.alternatives]).label

@@ -85,3 +85,14 @@ def test_bad_weights(tmp_path: Path) -> None:
         IntentClassifier.load(broken)
     with pytest.raises(ModelError, match="not a Hugging Face model folder"):
         IntentClassifier.load(encoder=tmp_path)
+
+
+def test_alternatives_keep_the_most_confident_reading(classifier: IntentClassifier) -> None:
+    heard = ["take me to the rich", "take me to the fridge", "take me to the bridge"]
+    best = classifier.classify_alternatives(heard)
+    singles = classifier.classify_batch(heard)
+    assert best.probability == pytest.approx(max(r.probability for r in singles))
+    assert best.text in heard and best.label == "refrigerator"
+    assert classifier.classify_alternatives(["what's the weather?"]).label is None
+    with pytest.raises(InputError, match="at least one transcript"):
+        classifier.classify_alternatives([])

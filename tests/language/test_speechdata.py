@@ -12,9 +12,11 @@ from language.intent import IntentClassifier
 from language.speechdata import (
     DEFAULT_SPOKEN_PATH,
     TRAINING_VOICES,
+    default_spoken_files,
     make_spoken_set,
     read_spoken,
     spoken_examples,
+    spoken_path,
     write_spoken,
 )
 from language.train import TrainConfig, train_intent
@@ -55,11 +57,21 @@ def test_write_read_roundtrip_and_errors(spoken, tmp_path: Path) -> None:
         read_spoken(tmp_path / "none.jsonl")
 
 
-def test_committed_spoken_set_reads() -> None:
-    header, commands = read_spoken(DEFAULT_SPOKEN_PATH)
-    assert len(commands) == header["per_class"] * 80 + header["negatives"]
-    assert header["command"].startswith("semnav train speech-data")
-    assert {c.template for c in commands} <= set(TRAIN_TEMPLATES) | set(TRAIN_NEGATIVES)
+def test_committed_spoken_sets_read() -> None:
+    files = default_spoken_files()
+    assert DEFAULT_SPOKEN_PATH in files
+    for path in files:
+        header, commands = read_spoken(path)
+        assert path == spoken_path(header["seed"])
+        assert len(commands) == header["per_class"] * 80 + header["negatives"]
+        assert header["command"].startswith(f"semnav train speech-data --seed {header['seed']} ")
+        assert {c.template for c in commands} <= set(TRAIN_TEMPLATES) | set(TRAIN_NEGATIVES)
+        assert {c.voice for c in commands} <= set(TRAINING_VOICES)
+
+
+def test_spoken_path_names_the_seed() -> None:
+    assert spoken_path(0) == DEFAULT_SPOKEN_PATH
+    assert spoken_path(4).name == "spoken_commands_seed4.jsonl" and spoken_path(4).parent == DEFAULT_SPOKEN_PATH.parent
 
 
 def test_smoke_training_with_spoken_commands(spoken, tmp_path: Path) -> None:
