@@ -11,6 +11,7 @@ base colour) lit by an ambient term, a directional "sun" and a headlight at the 
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -154,6 +155,8 @@ class Renderer:
             np.concatenate(edges) if edges else np.zeros((0, 3), np.int64), self._tri_v, self._tri_uv, self._tri_tex)
         self._geom_edges = np.searchsorted(self._edges[:, 0], self._geom_verts).astype(np.int64)
         self._ray_cache: dict[CameraIntrinsics, tuple[NDArray[np.float32], NDArray[np.float32]]] = {}
+        self._scratch: dict[str, NDArray[Any]] = {}  # per-frame work arrays, kept (fresh pages cost faults)
+        self._lock = threading.Lock()  # the work arrays are shared by the renders of this renderer
         self.last_cast_fraction = 1.0  # rays cast / pixels in the last render
         self.triangle_count = int(self._offsets[-1])
 
@@ -168,6 +171,13 @@ class Renderer:
             d = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
             self._ray_cache[k] = (d.astype(np.float32), (1.0 / np.linalg.norm(d, axis=1)).astype(np.float32))
         return self._ray_cache[k]
+
+    def _work(self, name: str, shape: tuple[int, ...], dtype: Any) -> NDArray[Any]:
+        """A work array kept between renders (its content is whatever the last render left)."""
+        a = self._scratch.get(name)
+        if a is None or a.shape != shape or a.dtype != dtype:
+            a = self._scratch[name] = np.empty(shape, dtype)
+        return a
 
     def _corners_coarse_to_fine(self, k: CameraIntrinsics, R: NDArray[np.float64], origin: NDArray[np.float64],
                                 invalid: np.uint32) -> tuple[NDArray[Any], ...]:
@@ -186,18 +196,23 @@ class Renderer:
         nbx = -(-k.width // (s * q_top)) * q_top  # whole coarse blocks; the excess lies outside the image
         nby = -(-k.height // (s * q_top)) * q_top
         shape = (nby + 1, nbx + 1)
-        gid = np.full(shape, invalid, np.uint32)
-        prim = np.zeros(shape, np.uint32)
-        t_hit = np.zeros(shape, np.float32)
-        normal = np.zeros((*shape, 3), np.float32)
-        known = np.zeros(shape, np.bool_)
-        rays = np.empty((shape[0] * shape[1], 6), np.float32)
-        ys = np.empty(len(rays), np.int64)
-        xs = np.empty(len(rays), np.int64)
+        gid = self._work("gid", shape, np.uint32)
+        gid.fill(invalid)
+        prim = self._work("prim", shape, np.uint32)
+        prim.fill(0)
+        t_hit = self._work("t_hit", shape, np.float32)
+        t_hit.fill(0)
+        normal = self._work("normal", (*shape, 3), np.float32)
+        normal.fill(0)
+        known = self._work("known", shape, np.bool_)
+        known.fill(False)
+        rays = self._work("corner_rays", (shape[0] * shape[1], 6), np.float32)
+        ys = self._work("ys", (len(rays),), np.int64)
+        xs = self._work("xs", (len(rays),), np.int64)
         fx, fy, cx, cy = float(k.fx), float(k.fy), float(k.cx), float(k.cy)
-        cam = np.empty((len(self._verts), 3), np.float64)  # vertices in view, in the camera frame
-        code = np.empty(len(self._verts), np.uint8)
-        seen = np.empty(len(self._geom_box), np.bool_)
+        cam = self._work("cam", (len(self._verts), 3), np.float64)  # vertices in view, in the camera frame
+        code = self._work("code", (len(self._verts),), np.uint8)
+        seen = self._work("seen", (len(self._geom_box),), np.bool_)
         r = q_top * s / 4.0 + 0.5  # the widest margin of the levels below
         kern.project_vertices(self._verts, self._geom_verts, self._geom_box, R, origin, fx, fy, cx, cy, -r,
                               nbx * s + r, -r, nby * s + r, _Z_NEAR_M, cam, code, seen)
@@ -205,7 +220,7 @@ class Renderer:
         n_cast = 0
         for level in range(_COARSE_LEVELS, -1, -1):
             q = 1 << level
-            flags = np.empty((nby // q, nbx // q), np.uint8)
+            flags = self._work(f"flags{level}", (nby // q, nbx // q), np.uint8)
             m = kern.level_corners(parent, q, s, known, fx, fy, cx, cy, R, origin, flags, rays, ys, xs)
             if m:
                 res = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays[:m]), nthreads=self._nthreads)
@@ -242,7 +257,8 @@ class Renderer:
                     np.asarray(lighting.background, np.uint8), np.float32(lighting.ambient), np.float32(lighting.sun),
                     sun, np.float32(lighting.headlight), np.asarray(lighting.tint, np.float32))
         outputs = (color, depth, cos_inc, instance, class_id)
-        self._render_blocks(T_map_camera, R32, o32, intrinsics, d_cam, inv_len, invalid, material, outputs)
+        with self._lock:
+            self._render_blocks(T_map_camera, R32, o32, intrinsics, d_cam, inv_len, invalid, material, outputs)
         return RenderResult(color.reshape(h, w, 3), depth.reshape(h, w), cos_inc.reshape(h, w),
                             instance.reshape(h, w), class_id.reshape(h, w))
 
@@ -268,8 +284,8 @@ class Renderer:
         else:
             flags, c_gid, c_prim, c_normal, nc = self._corners_coarse_to_fine(k, R, origin, invalid)
             nby, nbx = flags.shape
-        idx = np.empty(n, np.int64)
-        rays = np.empty((n, 6), np.float32)
+        idx = self._work("idx", (n,), np.int64)
+        rays = self._work("rays", (n, 6), np.float32)
         m = kern.gather(flags, s, w, h, d_cam, R32, o32, idx, rays)
         if m:
             fres = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays[:m]), nthreads=self._nthreads)
