@@ -75,6 +75,7 @@ class SimMicrophone:
         self._rate = int(sample_rate_hz)
         self._written = 0  # samples generated so far (sample index of the stream)
         self._pending: list[NDArray[np.float32]] = []
+        self._pending_samples = 0  # sum of their lengths
         self._scheduled: list[_Scheduled] = []
         self._start_ns: int | None = None
 
@@ -109,14 +110,16 @@ class SimMicrophone:
         self._scheduled = [s for s in self._scheduled if s.start_sample + len(s.samples) > end]
         self._written = end
         self._pending.append(np.clip(chunk, -1.0, 1.0))
-        while sum(len(p) for p in self._pending) > _MAX_MIC_BUFFER_S * self._rate:
-            self._pending.pop(0)  # nobody listens: keep the last two minutes
+        self._pending_samples += n
+        while self._pending_samples > _MAX_MIC_BUFFER_S * self._rate:
+            self._pending_samples -= len(self._pending.pop(0))  # nobody listens: keep the last two minutes
 
     def read(self) -> NDArray[np.float32]:
         if not self._pending:
             return np.zeros(0, np.float32)
         out = np.concatenate(self._pending)
         self._pending = []
+        self._pending_samples = 0
         return out
 
 
