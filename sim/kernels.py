@@ -91,15 +91,18 @@ def _draws(seed, i0, gauss, uni, slow):  # pragma: no cover (compiled)
     """Pixels ``i0 + j``: one 64-bit hash of (seed, pixel) gives a normal (ziggurat: bits 0-6 and
     32-63) and a uniform (bits 7-30, which the ziggurat's first try leaves unused).
 
-    The first loop has no branch (the compiler vectorises it): the hashes, the uniforms and the
-    ziggurat's first try, which is taken for about 99 % of the draws; the few that fall outside
-    their layer's box are finished by :func:`_normal` in a second loop (the same value
-    :func:`_normal` gives from the start)."""
+    The first two loops have no branch (the compiler vectorises them): the hashes and the
+    uniforms, then the ziggurat's first try, which is taken for about 99 % of the draws; the few
+    that fall outside their layer's box are finished by :func:`_normal` in a third loop (the
+    same value :func:`_normal` gives from the start)."""
     s = np.uint64(seed)
     n = gauss.shape[0]
     for j in range(n):
         x = _mix64(s + np.uint64(i0 + j) * _GOLDEN)
+        slow[j] = x
         uni[j] = np.float32(np.float64((x >> np.uint64(7)) & np.uint64(0xFFFFFF)) * (1.0 / 16777216.0))
+    for j in range(n):
+        x = slow[j]
         iz = np.int64(x & np.uint64(127))
         hz = np.int64(np.int32(np.uint32(x >> np.uint64(32))))
         gauss[j] = np.float32(hz * _WN[iz])
@@ -621,14 +624,20 @@ def add_grain(color, seed, start, thresholds, k_min, out):  # pragma: no cover (
     s = np.uint64(seed)
     src = color.reshape(h, w * 3)
     dst = out.reshape(h, w * 3)
+    xs = np.empty(w, np.uint32)  # a row's uniforms: hashed in a loop of their own (vectorised)
+    kk = np.empty(w, np.int32)
     k = np.empty(w * 3, np.int32)  # a row's offsets, per channel: the add below runs without branches
     for r in range(h):
         for c in range(w):
-            x = np.uint32(_mix64(s + np.uint64(r * w + c) * _GOLDEN) >> np.uint64(32))
+            xs[c] = np.uint32(_mix64(s + np.uint64(r * w + c) * _GOLDEN) >> np.uint64(32))
+        for c in range(w):
+            x = xs[c]
             j = start[x >> np.uint32(20)]
             while x >= thresholds[j]:
                 j += 1
-            k[3 * c] = k[3 * c + 1] = k[3 * c + 2] = j + k_min
+            kk[c] = j + k_min
+        for c in range(w):
+            k[3 * c] = k[3 * c + 1] = k[3 * c + 2] = kk[c]
         for m in range(w * 3):
             dst[r, m] = np.uint8(min(max(np.int32(src[r, m]) + k[m], 0), 255))
 
