@@ -7,6 +7,7 @@ description: Coverage tour with object detection into D and depth mapping; saves
 parameters:
   max_duration_s: {type: float, default: 900.0}
   spacing_m: {type: float, default: 2.0}
+  frame_hz: {type: float, default: 2.0}
 blackboard:
   frontiers_left: {type: int, description: coverage points still to visit}
 root:
@@ -14,5 +15,5 @@ root:
   name: mapping tour
   memory: true
   children:
-    - {type: coverage_tour, params: {max_duration_s: "${max_duration_s}", spacing_m: "${spacing_m}"}}
+    - {type: coverage_tour, params: {max_duration_s: "${max_duration_s}", spacing_m: "${spacing_m}", frame_hz: "${frame_hz}"}}
     - {type: save_maps}
