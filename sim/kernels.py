@@ -234,11 +234,13 @@ def project_vertices(verts, geom_verts, geom_box, R, origin, fx, fy, cx, cy, lo_
 
 
 @numba.njit(cache=True, nogil=True)
-def level_corners(parent, q, s, known, fx, fy, cx, cy, R, origin, flags, rays, ys, xs):  # pragma: no cover
+def level_corners(parent, q, s, known, fx, fy, cx, cy, R, origin, d_cam, R32, o32, width, height, flags, rays, ys,
+                  xs):  # pragma: no cover (compiled)
     """One level of the coarse-to-fine block test: ``flags`` (ny, nx) starts at 0 (to test) for the
     top level (``parent`` empty) and the children of flagged ``parent`` blocks, 2 (kept) for the
     rest; the rays of the corners still to cast go to ``rays``, their grid cells to ``ys, xs``.
-    Returns how many."""
+    A corner inside the image gets the very ray :func:`gather` would give its pixel (so its hit
+    can stand for the pixel's). Returns how many."""
     ny, nx = flags.shape
     n = 0
     for by in range(ny):
@@ -251,23 +253,32 @@ def level_corners(parent, q, s, known, fx, fy, cx, cy, R, origin, flags, rays, y
                 if known[y, x]:
                     continue
                 known[y, x] = True
-                dx, dy = (x * s - cx) / fx, (y * s - cy) / fy
-                for c in range(3):
-                    rays[n, c] = origin[c]
-                    rays[n, 3 + c] = R[c, 0] * dx + R[c, 1] * dy + R[c, 2]
+                if x * s < width and y * s < height:
+                    i = y * s * width + x * s
+                    px, py, pz = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]
+                    for c in range(3):
+                        rays[n, c] = o32[c]
+                        rays[n, 3 + c] = R32[c, 0] * px + R32[c, 1] * py + R32[c, 2] * pz
+                else:
+                    dx, dy = (x * s - cx) / fx, (y * s - cy) / fy
+                    for c in range(3):
+                        rays[n, c] = origin[c]
+                        rays[n, 3 + c] = R[c, 0] * dx + R[c, 1] * dy + R[c, 2]
                 ys[n], xs[n] = y, x
                 n += 1
     return n
 
 
 @numba.njit(cache=True, nogil=True)
-def scatter_corners(ys, xs, r_gid, r_prim, r_t, r_normal, gid, prim, t_hit, normal):  # pragma: no cover
+def scatter_corners(ys, xs, r_gid, r_prim, r_t, r_uv, r_normal, gid, prim, t_hit, uv, normal):  # pragma: no cover
     """Put the cast corner hits into the finest-level grids."""
     for k in range(ys.shape[0]):
         y, x = ys[k], xs[k]
         gid[y, x] = r_gid[k]
         prim[y, x] = r_prim[k]
         t_hit[y, x] = r_t[k]
+        uv[y, x, 0] = r_uv[k, 0]
+        uv[y, x, 1] = r_uv[k, 1]
         for c in range(3):
             normal[y, x, c] = r_normal[k, c]
 
@@ -373,17 +384,25 @@ def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, cell, group, nbx, nby, fx, f
                         flags[by, bx] = 1
 
 @numba.njit(cache=True, nogil=True)
-def gather(flags, step, width, height, d_cam, R, origin, idx, rays):  # pragma: no cover (compiled)
-    """Rays (origin, direction in ``map``) of every pixel of the flagged blocks; ``idx[k]`` = the
-    pixel of ray ``k``. Returns how many rays."""
+def gather(flags, step, width, height, d_cam, R, origin, idx, rays, tl_pix, tl_corner):  # pragma: no cover
+    """Rays (origin, direction in ``map``) of every pixel of the flagged blocks but their top-left
+    one, whose corner ray was cast already (unless ``step`` is 1: no corners); ``idx[k]`` = the
+    pixel of ray ``k``, ``tl_pix[j]`` = a top-left pixel, ``tl_corner[j]`` = its corner (row-major,
+    ``nbx + 1`` per row). Returns how many rays and how many top-left pixels."""
     nby, nbx = flags.shape
-    n = 0
+    n = n_tl = 0
     for by in range(nby):
         for bx in range(nbx):
             if flags[by, bx] == 0:
                 continue
+            if step > 1 and by * step < height and bx * step < width:
+                tl_pix[n_tl] = by * step * width + bx * step
+                tl_corner[n_tl] = by * (nbx + 1) + bx
+                n_tl += 1
             for v in range(by * step, min((by + 1) * step, height)):
                 for u in range(bx * step, min((bx + 1) * step, width)):
+                    if step > 1 and u == bx * step and v == by * step:
+                        continue
                     i = v * width + u
                     idx[n] = i
                     x, y, z = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]
@@ -391,28 +410,36 @@ def gather(flags, step, width, height, d_cam, R, origin, idx, rays):  # pragma: 
                         rays[n, c] = origin[c]
                         rays[n, 3 + c] = R[c, 0] * x + R[c, 1] * y + R[c, 2] * z
                     n += 1
-    return n
+    return n, n_tl
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, tri_patch, invalid_id, d_cam, R32, inv_len,
-                 R, origin, fx, fy, cx, cy, tri_v, idx, f_t, f_gid, f_prim, f_uv, f_normal, offsets, tri_color,
-                 tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h, geom_instance, class_lut, background, ambient,
-                 sun_w, sun, headlight, tint, color_out, depth_out, cos_out, inst_out,
+def shade_blocks(flags, step, width, height, c_gid, c_prim, c_t, c_uv, c_normal, tri_patch, invalid_id, d_cam, R32,
+                 inv_len, R, origin, fx, fy, cx, cy, tri_v, tl_pix, tl_corner, idx, f_t, f_gid, f_prim, f_uv, f_normal,
+                 offsets, tri_color, tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h, geom_instance, class_lut,
+                 background, ambient, sun_w, sun, headlight, tint, color_out, depth_out, cos_out, inst_out,
                  cls_out):  # pragma: no cover (compiled)
     """Colour, z depth, incidence cosine and masks of every pixel.
 
     Pixels of flagged blocks take their hit from open3d's ``cast_rays`` (row ``k`` of ``f_*``
-    is pixel ``idx[k]``); pixels of kept blocks meet the triangle their block's corners hit,
-    in closed form: Moller-Trumbore, with the barycentrics open3d reports (u weighs vertex 1,
-    v vertex 2). The ray through pixel (u, v) is D = d0 + u du + v dv, so every term is a
-    dot product of D with a per-block vector. Colour: albedo (texture at the hit's UV,
-    nearest texel, or the base colour) x (ambient + sun + headlight Lambert) x tint.
+    is pixel ``idx[k]``; pixel ``tl_pix[j]``, a block's top-left, from its corner ``tl_corner[j]``'s
+    ray, ``c_*``); pixels of
+    kept blocks meet the triangle their block's corners hit, in closed form: Moller-Trumbore,
+    with the barycentrics open3d reports (u weighs vertex 1, v vertex 2). The ray through
+    pixel (u, v) is D = d0 + u du + v dv, so every term is a dot product of D with a
+    per-block vector. Colour: albedo (texture at the hit's UV, nearest texel, or the base
+    colour) x (ambient + sun + headlight Lambert) x tint.
     """
     miss = geom_instance[geom_instance.shape[0] - 1]
-    for k in range(idx.shape[0]):  # the cast pixels
-        i = idx[k]
-        g = f_gid[k]
+    m = idx.shape[0]
+    for k in range(m + tl_pix.shape[0]):  # the cast pixels, then the flagged blocks' top-left ones
+        if k < m:
+            i, g, prim, t = idx[k], f_gid[k], f_prim[k], f_t[k]
+            uv0, uv1, n0, n1, n2 = f_uv[k, 0], f_uv[k, 1], f_normal[k, 0], f_normal[k, 1], f_normal[k, 2]
+        else:
+            i, j = tl_pix[k - m], tl_corner[k - m]
+            g, prim, t = c_gid[j], c_prim[j], c_t[j]
+            uv0, uv1, n0, n1, n2 = c_uv[j, 0], c_uv[j, 1], c_normal[j, 0], c_normal[j, 1], c_normal[j, 2]
         if g == invalid_id:
             depth_out[i] = 0.0
             cos_out[i] = 0.0
@@ -421,8 +448,8 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, tri_patch,
             for c in range(3):
                 color_out[i, c] = background[c]
             continue
-        depth_out[i] = f_t[k]
-        nx, ny, nz = f_normal[k, 0], f_normal[k, 1], f_normal[k, 2]
+        depth_out[i] = t
+        nx, ny, nz = n0, n1, n2
         ux, uy, uz = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]  # the ray in map: R @ d_cam
         dn = (nx * (R32[0, 0] * ux + R32[0, 1] * uy + R32[0, 2] * uz)
               + ny * (R32[1, 0] * ux + R32[1, 1] * uy + R32[1, 2] * uz)
@@ -430,11 +457,11 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_normal, tri_patch,
         if dn > 0:  # seen from behind: light the side facing the camera
             nx, ny, nz, dn = -nx, -ny, -nz, -dn
         cos_out[i] = -dn
-        tri = offsets[g] + f_prim[k]
+        tri = offsets[g] + prim
         r, gg, b = tri_color[tri, 0], tri_color[tri, 1], tri_color[tri, 2]
         tex = tri_tex[tri]
         if tex >= 0:
-            b1, b2 = f_uv[k, 0], f_uv[k, 1]
+            b1, b2 = uv0, uv1
             u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
             tu = u0 + (tri_uv[tri, 1, 0] - u0) * b1 + (tri_uv[tri, 2, 0] - u0) * b2
             tv = v0 + (tri_uv[tri, 1, 1] - v0) * b1 + (tri_uv[tri, 2, 1] - v0) * b2

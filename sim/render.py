@@ -180,14 +180,15 @@ class Renderer:
         return a
 
     def _corners_coarse_to_fine(self, k: CameraIntrinsics, R: NDArray[np.float64], origin: NDArray[np.float64],
-                                invalid: np.uint32) -> tuple[NDArray[Any], ...]:
+                                invalid: np.uint32, d_cam: NDArray[np.float32], R32: NDArray[np.float32],
+                                o32: NDArray[np.float32]) -> tuple[NDArray[Any], ...]:
         """Block flags and corner hits on the grid of ``block_px`` blocks, found coarse to fine.
 
         Corner rays are cast on blocks ``2**_COARSE_LEVELS`` times larger first; only the
         blocks flagged there are split (their new corners cast) and tested again, down to
         ``block_px``. Blocks inside a kept coarse block are kept, with its corner's hit.
-        Returns flags (nby, nbx), the corners' geometry ids, primitive ids and normals
-        (row-major over the (nby + 1) x (nbx + 1) corners) and the number of rays cast.
+        Returns flags (nby, nbx), the corners' geometry ids, primitive ids, t, barycentrics and
+        normals (row-major over the (nby + 1) x (nbx + 1) corners) and the number of rays cast.
         """
         o3d = self._o3d
         kern = kernels()
@@ -202,6 +203,8 @@ class Renderer:
         prim.fill(0)
         t_hit = self._work("t_hit", shape, np.float32)
         t_hit.fill(0)
+        uv = self._work("uv", (*shape, 2), np.float32)
+        uv.fill(0)
         normal = self._work("normal", (*shape, 3), np.float32)
         normal.fill(0)
         known = self._work("known", shape, np.bool_)
@@ -221,11 +224,13 @@ class Renderer:
         for level in range(_COARSE_LEVELS, -1, -1):
             q = 1 << level
             flags = self._work(f"flags{level}", (nby // q, nbx // q), np.uint8)
-            m = kern.level_corners(parent, q, s, known, fx, fy, cx, cy, R, origin, flags, rays, ys, xs)
+            m = kern.level_corners(parent, q, s, known, fx, fy, cx, cy, R, origin, d_cam, R32, o32, k.width, k.height,
+                                   flags, rays, ys, xs)
             if m:
                 res = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays[:m]), nthreads=self._nthreads)
                 kern.scatter_corners(ys[:m], xs[:m], res["geometry_ids"].numpy(), res["primitive_ids"].numpy(),
-                                     res["t_hit"].numpy(), res["primitive_normals"].numpy(), gid, prim, t_hit, normal)
+                                     res["t_hit"].numpy(), res["primitive_uvs"].numpy(),
+                                     res["primitive_normals"].numpy(), gid, prim, t_hit, uv, normal)
                 n_cast += m
             kern.block_flags(gid, prim, t_hit, q, q_top // q, flags.shape[1], flags.shape[0], invalid, cam, code,
                              self._edges, self._geom_edges, seen, self._offsets, self._tri_patch, fx, fy, cx, cy,
@@ -233,7 +238,7 @@ class Renderer:
             if q > 1:
                 kern.spread_kept(flags, q, gid, prim, normal)
             parent = flags
-        return flags, gid.ravel(), prim.ravel(), normal.reshape(-1, 3), n_cast
+        return (flags, gid.ravel(), prim.ravel(), t_hit.ravel(), uv.reshape(-1, 2), normal.reshape(-1, 3), n_cast)
 
     def render(self, T_map_camera: NDArray[np.float64], intrinsics: CameraIntrinsics,
                lighting: Lighting = Lighting()) -> RenderResult:
@@ -280,13 +285,18 @@ class Renderer:
             flags = np.ones((nby, nbx), np.uint8)
             nc = 0
             c_gid = c_prim = np.zeros(0, np.uint32)
+            c_t = np.zeros(0, np.float32)
+            c_uv = np.zeros((0, 2), np.float32)
             c_normal = np.zeros((0, 3), np.float32)
         else:
-            flags, c_gid, c_prim, c_normal, nc = self._corners_coarse_to_fine(k, R, origin, invalid)
+            flags, c_gid, c_prim, c_t, c_uv, c_normal, nc = self._corners_coarse_to_fine(k, R, origin, invalid, d_cam,
+                                                                                         R32, o32)
             nby, nbx = flags.shape
         idx = self._work("idx", (n,), np.int64)
         rays = self._work("rays", (n, 6), np.float32)
-        m = kern.gather(flags, s, w, h, d_cam, R32, o32, idx, rays)
+        tl_pix = self._work("tl_pix", (len(flags.ravel()),), np.int64)
+        tl_corner = self._work("tl_corner", (len(flags.ravel()),), np.int64)
+        m, n_tl = kern.gather(flags, s, w, h, d_cam, R32, o32, idx, rays, tl_pix, tl_corner)
         if m:
             fres = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays[:m]), nthreads=self._nthreads)
             cast = (fres["t_hit"].numpy(), fres["geometry_ids"].numpy(), fres["primitive_ids"].numpy(),
@@ -295,8 +305,9 @@ class Renderer:
             cast = (np.zeros(0, np.float32), np.zeros(0, np.uint32), np.zeros(0, np.uint32),
                     np.zeros((0, 2), np.float32), np.zeros((0, 3), np.float32))
         self.last_cast_fraction = (m + nc) / n
-        kern.shade_blocks(flags, s, w, h, c_gid, c_prim, c_normal, self._tri_patch, invalid, d_cam, R32, inv_len, R,
-                          origin, fx, fy, cx, cy, self._tri_v, idx[:m], *cast, *material, *outputs)
+        kern.shade_blocks(flags, s, w, h, c_gid, c_prim, c_t, c_uv, c_normal, self._tri_patch, invalid, d_cam, R32,
+                          inv_len, R, origin, fx, fy, cx, cy, self._tri_v, tl_pix[:n_tl], tl_corner[:n_tl], idx[:m],
+                          *cast, *material, *outputs)
 
 
 def edges_and_patches(tris: NDArray[np.int64], tri_v: NDArray[np.float64], tri_uv: NDArray[np.float32],
