@@ -495,6 +495,7 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_t, c_uv, c_normal,
     rgb0 = np.empty(3, np.float32)
     light = np.empty(width)  # scratch of the kept runs
     texel = np.empty(width, np.int64)
+    plane = np.empty((3, width), np.uint8)
     for by in range(nby):  # the kept blocks, a block row at a time
         v_lo, v_hi = by * step, min((by + 1) * step, height)
         bx = 0
@@ -560,20 +561,21 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_t, c_uv, c_normal,
                 rgb0[0], rgb0[1], rgb0[2] = r0, g0, b0
                 _shade_run(float(u_lo), det_v0, det_u, bu_v0, bu_u, bv_v0, bv_u, nd_v0, nd_u, t_num, lit, headlight,
                            rgb0, tex >= 0, u0, v0, u1, u2, v1, v2, w, h, t_off, tex_data, ins, cls, light, texel,
-                           inv_len[i0:i0 + n], depth_out[i0:i0 + n], cos_out[i0:i0 + n], color_out[i0:i0 + n],
+                           plane, inv_len[i0:i0 + n], depth_out[i0:i0 + n], cos_out[i0:i0 + n], color_out[i0:i0 + n],
                            inst_out[i0:i0 + n], cls_out[i0:i0 + n])
                 bx = e
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _shade_run(u_lo, det_v0, det_u, bu_v0, bu_u, bv_v0, bv_u, nd_v0, nd_u, t_num, lit, headlight, rgb0, textured,
-               u0, v0, u1, u2, v1, v2, w, h, t_off, tex_data, ins, cls, light, texel, inv_len, depth_out, cos_out,
-               color_out, inst_out, cls_out):  # pragma: no cover (compiled)
+               u0, v0, u1, u2, v1, v2, w, h, t_off, tex_data, ins, cls, light, texel, plane, inv_len, depth_out,
+               cos_out, color_out, inst_out, cls_out):  # pragma: no cover (compiled)
     """The pixels of one kept run along a pixel row (the slices start at its first pixel).
 
     Every loop counts from 0, has no branch and stores to one stride, so the compiler
     vectorises it: geometry and light (into the scratch ``light``, and the texel offsets into
-    ``texel``), then each colour channel on its own, then the masks."""
+    ``texel``), then each colour channel on its own (into the scratch ``plane``, 8-bit, clipped),
+    then the interleaved colour and the masks."""
     n = depth_out.shape[0]
     if textured:
         for j in range(n):
@@ -594,7 +596,7 @@ def _shade_run(u_lo, det_v0, det_u, bu_v0, bu_u, bv_v0, bv_u, nd_v0, nd_u, t_num
             k = rgb0[c]
             for j in range(n):
                 x = k * light[j] * _UNIT[tex_data[texel[j] + c]] * 255.0 + 0.5
-                color_out[j, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+                plane[c, j] = np.int32(min(max(x, 0.0), 255.0))
     else:
         for j in range(n):
             u = u_lo + j
@@ -607,7 +609,11 @@ def _shade_run(u_lo, det_v0, det_u, bu_v0, bu_u, bv_v0, bv_u, nd_v0, nd_u, t_num
             k = rgb0[c]
             for j in range(n):
                 x = k * light[j] * 255.0 + 0.5
-                color_out[j, c] = 255 if x >= 255.0 else (0 if x <= 0.0 else np.uint8(x))
+                plane[c, j] = np.int32(min(max(x, 0.0), 255.0))
+    for j in range(n):  # interleaved here: stores three bytes apart do not vectorise above
+        color_out[j, 0] = plane[0, j]
+        color_out[j, 1] = plane[1, j]
+        color_out[j, 2] = plane[2, j]
     for j in range(n):
         inst_out[j] = ins
         cls_out[j] = cls
