@@ -93,8 +93,13 @@ def test_the_per_pixel_normals_are_standard_normal():
     x = np.empty(400_000, np.float32)
     kernels.standard_normal(np.uint64(7), x)
     assert abs(x.mean()) < 0.01 and x.std() == pytest.approx(1.0, abs=0.01)
-    assert stats.kstest(x[:100_000], "norm").pvalue > 1e-3
-    assert (np.abs(x) > 3).mean() == pytest.approx(2 * stats.norm.sf(3), rel=0.15)  # the ziggurat's tail
+    assert stats.kurtosis(x, fisher=False) == pytest.approx(3.0, abs=0.05)
+    assert stats.kstest(x, "norm").pvalue > 1e-3
+    assert (np.abs(x) > 3).mean() == pytest.approx(2 * stats.norm.sf(3), rel=0.15)
+    # the tail bins (|z| > 3.49, drawn exactly) and their signs
+    beyond = x[np.abs(x) > 3.5]
+    assert len(beyond) == pytest.approx(len(x) * 2 * stats.norm.sf(3.5), rel=0.25)
+    assert 0.3 < (beyond > 0).mean() < 0.7
     assert abs(np.corrcoef(x[:-1], x[1:])[0, 1]) < 0.01
     y = np.empty(1000, np.float32)
     kernels.standard_normal(np.uint64(7), y)
@@ -115,6 +120,31 @@ def test_depth_noise_on_a_flat_wall_is_seeded_and_follows_the_model():
     err = a[~missing] - 2.0
     assert abs(err.mean()) < 0.02 * cam.noise.sigma_m(2.0)
     assert err.std() == pytest.approx(np.hypot(cam.noise.sigma_m(2.0), 0.001 / np.sqrt(12)), rel=0.03)
+
+
+def test_depth_goes_missing_at_edges_out_of_range_and_at_grazing_angles():
+    """A step from 1 m to 3 m: next to it pixels drop out at ``edge_dropout``; pixels beyond
+    ``max_range``, nearer than ``min_range`` or seen at grazing angles are all missing; the
+    error grows with distance squared."""
+    cam = CameraConfig()
+    n = cam.noise
+    depth = np.full((480, 640), 1.0, np.float32)
+    depth[:, 320:] = 3.0
+    depth[:40] = cam.max_range_m + 0.5
+    depth[40:80] = cam.min_range_m * 0.5
+    cos = np.ones_like(depth)
+    cos[80:120] = n.grazing_cos * 0.5
+    out = apply_depth_noise(depth, cos, cam, np.random.default_rng(9))
+    assert np.all(out[:120] == 0)
+    body = out[122:]
+    edge = body[:, 319:321]  # the two columns next to the step
+    assert (edge == 0).mean() == pytest.approx(n.edge_dropout + (1 - n.edge_dropout) * n.random_dropout, abs=0.05)
+    near, far = body[:, :300], body[:, 340:]
+    for z, part in ((1.0, near), (3.0, far)):
+        valid = part[part > 0]
+        assert (part == 0).mean() == pytest.approx(n.random_dropout, abs=0.001)
+        assert valid.std() == pytest.approx(np.hypot(n.sigma_m(z), 0.001 / np.sqrt(12)), rel=0.05)
+    assert far[far > 0].std() > 5 * near[near > 0].std()  # 9x the variance of the noise at 1 m
 
 
 @pytest.mark.parametrize("sigma", [2.0, 0.7, 6.5])
