@@ -1,8 +1,10 @@
 """Simulator speed: a 60 s drive with the camera at 5 Hz (real-time factor) and render time per frame.
 
-Run: ``OMP_NUM_THREADS=1 python bench/bench_sim.py [--world apartment] [--seconds 60] [--drive-only]``.
-``--drive-only`` times just the drive that reads every frame, after a 2 s warm-up; run it with
-``PYTHONPATH=OTHER_TREE`` to time another checkout's ``sim`` with the same harness.
+Run: ``OMP_NUM_THREADS=1 python bench/bench_sim.py [--world apartment] [--seconds 60] [--drive-only]
+[--profile]``. ``--drive-only`` times just the drive that reads every frame, after a 2 s warm-up; run
+it with ``PYTHONPATH=OTHER_TREE`` to time another checkout's ``sim`` with the same harness.
+``--profile`` (with ``--drive-only``) also splits that drive's CPU time per frame over the camera's
+kernels and ``cast_rays`` (timers around each call; the total is then a little higher).
 Everything runs on one core (ray casting with one thread). Prints the machine.
 """
 
@@ -90,6 +92,38 @@ def render_times(world, n: int, threads: int = 1, block_px: int = DEFAULT_BLOCK_
     return out
 
 
+def _time_kernels(world) -> dict[str, float]:
+    """Wrap the camera's compiled kernels and the world's ray-casting scene with CPU timers;
+    returns the dict they add their seconds to."""
+    from sim.render import DEFAULT_BLOCK_PX
+    from sim.shading import kernels
+
+    kern = kernels()
+    spent: dict[str, float] = {}
+
+    def timed(name, f):
+        def call(*a, **k):
+            t = time.process_time()
+            try:
+                return f(*a, **k)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.process_time() - t
+        return call
+
+    for name in ("project_vertices", "level_corners", "scatter_corners", "block_flags", "spread_kept", "gather",
+                 "shade_blocks", "depth_noise", "add_grain"):
+        setattr(kern, name, timed(name, getattr(kern, name)))
+    renderer = world.derived(("renderer", 1, DEFAULT_BLOCK_PX), lambda: None)  # the drive's, built by the warm-up
+    scene = renderer._scene
+
+    class _TimedScene:
+        def cast_rays(self, *a, **k):
+            return timed("cast_rays", scene.cast_rays)(*a, **k)
+
+    renderer._scene = _TimedScene()
+    return spent
+
+
 def _ms(values: list[float]) -> str:
     return f"median {1000 * statistics.median(values):.1f} ms (min {1000 * min(values):.1f})"
 
@@ -100,6 +134,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--renders", type=int, default=20)
     ap.add_argument("--drive-only", action="store_true", help="time only the drive that reads every frame")
+    ap.add_argument("--profile", action="store_true", help="with --drive-only: CPU per frame of each camera kernel")
     args = ap.parse_args()
     print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} CPUs, python {platform.python_version()}, "
@@ -112,11 +147,18 @@ def main() -> None:
         import sim
 
         drive(world, 2.0, read_camera=True)  # compiles / loads every kernel the drive uses
+        spent = _time_kernels(world) if args.profile else None
         wall, cpu, frames, _ = drive(world, args.seconds, read_camera=True)
         print(f"sim from {Path(sim.__file__).parent}: camera at 5 Hz, every frame read: {args.seconds:.0f} s "
               f"simulated in CPU {cpu:.2f} s = {args.seconds / cpu:.1f}x real time "
               f"({1000 * cpu / max(frames, 1):.1f} ms CPU per frame, {frames} frames; wall {wall:.2f} s); "
               f"load average after: {os.getloadavg()[0]:.1f}")
+        if spent is not None:
+            parts = ", ".join(f"{name} {1000 * t / max(frames, 1):.2f}" for name, t in
+                              sorted(spent.items(), key=lambda kv: -kv[1]))
+            rest = cpu - sum(spent.values())
+            print(f"CPU ms per frame: {parts}; everything else (physics, Python, robot) "
+                  f"{1000 * rest / max(frames, 1):.2f}")
         return
     wall, cpu, _, robot = drive(world, args.seconds, read_camera=False)
     print(f"physics only: {args.seconds:.0f} s simulated in {wall:.2f} s = {args.seconds / wall:.0f}x real time "
