@@ -246,9 +246,10 @@ class IntentClassifier:
         """The most confident reading of several transcripts of one utterance (a recogniser's n-best).
 
         Each transcript is classified and the result with the highest probability wins; its
-        ``text`` says which transcript that was. On 2 × 200 synthesized commands, whisper's
-        5 best with this rule scored 1 and 0.5 points above its best transcript alone
-        (docs/language.md).
+        ``text`` says which transcript that was. On two sets of 200 synthesized commands
+        (``semnav eval intent --speech 200 --alternatives 5``, seeds 0 and 1) whisper's 5 best
+        read this way scored 85.0 % and 91.0 % with the shipped head, against 81.0 % and
+        89.0 % for its best transcript alone (docs/language.md).
 
         Raises:
             InputError: ``texts`` is empty or holds something that is not a command.
