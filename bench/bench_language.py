@@ -8,9 +8,11 @@ Figures printed:
 * Whisper tiny.en (int8) real-time factor on espeak-ng speech: the default speech window
   against faster-whisper's own 30 s window (the peer), without the vocabulary prompt and
   greedy (word error rate and label accuracy of each); goal <= 0.3;
+* the n-best path (``--alternatives K``, default 5): whisper's K best transcripts, each
+  classified, the most confident label kept (decode time, classification time, accuracy);
 * response time from the end of speech to a label: the endpointer's silence wait
-  (audio time) + recognition + classification (wall time); goal <= 0.5 s
-  (the paper's robot took 5.54 s).
+  (audio time) + recognition + classification (wall time), also for the n-best path;
+  goal <= 0.5 s (the paper's robot took 5.54 s).
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2, help="whisper CPU threads")
     parser.add_argument("--intent-threads", type=int, default=1, help="torch threads for the classifier")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--alternatives", type=int, default=5,
+                        help="also time the n-best path: whisper's K best transcripts, the most confident label")
     args = parser.parse_args()
 
     import torch
@@ -111,20 +115,37 @@ def main() -> None:
               f"WER {100 * wer:.1f} %, label accuracy {100 * acc:.1f} % ({len(heard)} commands)")
         if not options:
             main_stt = stt
+    nbest_stt = None
+    if args.alternatives > 1:
+        nbest_stt = WhisperSpeechToText(cpu_threads=args.threads, alternatives=args.alternatives)
+        nbest_stt.transcribe(*audio[0])
+        heard = [nbest_stt.transcribe(a, sr) for a, sr in audio]
+        t0 = time.perf_counter()
+        labels = [clf.classify_alternatives([t for t, _ in h.alternatives] or [h.text]).label for h in heard]
+        per_command_ms = 1000 * (time.perf_counter() - t0) / len(heard)
+        acc = np.mean([label == e.label for label, e in zip(labels, spoken, strict=True)])
+        print(f"whisper tiny.en int8, speech window, {args.alternatives} best transcripts, most confident label: "
+              f"decode median {statistics.median([h.decode_s for h in heard]):.2f} s, classifying the "
+              f"{np.mean([len(h.alternatives) for h in heard]):.1f} transcripts {per_command_ms:.1f} ms per command, "
+              f"label accuracy {100 * acc:.1f} % ({len(heard)} commands)")
 
     # Response time, with audio arriving in real time (20 ms chunks, paced by the wall clock):
     # plain = wait for the endpointer, then recognise; speculative = StreamingRecognizer.
-    for label, speculate in (("endpointer then recognise", False), ("speculative (StreamingRecognizer)", True)):
+    modes = [("endpointer then recognise", False, main_stt), ("speculative (StreamingRecognizer)", True, main_stt)]
+    if nbest_stt is not None:
+        modes.append((f"speculative, {args.alternatives} best transcripts", True, nbest_stt))
+    for label, speculate, engine in modes:
         responses, ep_delays, decodes = [], [], []
         for a, sr in audio[: args.realtime]:
             stream = np.concatenate([np.zeros(sr // 4, np.float32), a, np.zeros(2 * sr, np.float32)])
             voiced = np.flatnonzero(np.abs(a) > 0.01)
             speech_end_s = (sr // 4 + voiced[-1]) / sr
             ep = Endpointer(sr)
-            rec = StreamingRecognizer(main_stt, ep) if speculate else None
+            rec = StreamingRecognizer(engine, ep) if speculate else None
             chunk = sr // 50
             t0 = time.perf_counter()
             text = None
+            texts: list[str] = []
             for start in range(0, stream.size, chunk):
                 due = t0 + (start + chunk) / sr
                 time.sleep(max(0.0, due - time.perf_counter()))
@@ -133,6 +154,7 @@ def main() -> None:
                     heard = rec.feed(piece)
                     if heard is not None:
                         text = heard.text
+                        texts = [t for t, _ in heard.alternatives]
                         decodes.append(heard.decode_s)
                         break
                 elif ep.feed(piece):
@@ -143,7 +165,10 @@ def main() -> None:
                     break
             if text is None:
                 continue
-            clf.classify(text)
+            if len(texts) > 1:
+                clf.classify_alternatives(texts)
+            else:
+                clf.classify(text)
             responses.append(time.perf_counter() - (t0 + speech_end_s))
             if rec is not None:
                 rec.close()

@@ -164,7 +164,7 @@ def stt_prompt() -> str:
     """A Whisper initial prompt naming the objects, so rare words are spelled right.
 
     Whisper reads at most 224 prompt tokens: the prompt lists every COCO name once and a
-    few everyday household words, about 130 tokens in all.
+    few everyday household words: 213 tokens for tiny.en's tokenizer.
     """
     words = [label for label in COCO_CLASSES] + list(_PROMPT_EXTRAS)
     return "Robot, take me to the " + ", ".join(words) + "."
