@@ -86,7 +86,8 @@ def apply_depth_noise(depth_m: NDArray[np.float32], cos_incidence: NDArray[np.fl
     random (``random_dropout``) or, with probability ``edge_dropout``, next to a depth
     jump; otherwise z + N(0, sigma(z)) quantised to ``quantum_m``. One integer drawn from
     ``rng`` seeds the frame: each pixel's uniform and normal come from a 64-bit hash of
-    (seed, pixel) (SplitMix64, normals by the ziggurat), about 3x faster than drawing
+    (seed, pixel) (SplitMix64; normals from a tabulated quantile function, the tails
+    exact, see :func:`sim.kernels._quantile_tables`), several times faster than drawing
     two full-frame arrays from ``rng``.
     """
     from sim.shading import depth_noise_kernel

@@ -13,27 +13,23 @@ __all__ = ["depth_noise", "standard_normal", "project_vertices", "block_flags", 
            "scatter_corners", "spread_kept", "gather", "shade_blocks", "add_grain"]
 
 
-def _ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Marsaglia & Tsang (2000), "The ziggurat method for generating random variables", 128 layers."""
-    dn = tn = 3.442619855899
-    m1 = 2147483648.0
-    vn = 9.91256303526217e-3
-    kn, wn, fn = np.zeros(128, np.int64), np.zeros(128), np.zeros(128)
-    q = vn / np.exp(-0.5 * dn * dn)
-    kn[0] = int((dn / q) * m1)
-    wn[0], wn[127] = q / m1, dn / m1
-    fn[0], fn[127] = 1.0, np.exp(-0.5 * dn * dn)
-    for i in range(126, 0, -1):
-        dn = np.sqrt(-2.0 * np.log(vn / dn + np.exp(-0.5 * dn * dn)))
-        kn[i + 1] = int((dn / tn) * m1)
-        tn = dn
-        fn[i] = np.exp(-0.5 * dn * dn)
-        wn[i] = dn / m1
-    return kn, wn, fn
+def _quantile_tables() -> tuple[np.ndarray, np.ndarray, float]:
+    """The standard normal's quantile function on 4096 bins of probability: bin ``b`` covers
+    p in [b / 4096, (b + 1) / 4096) and starts at ``q[b]`` with slope ``dq[b]`` (float32, linear
+    inside the bin: the draws' CDF is within 2e-5 of the normal's everywhere); the two tail bins,
+    beyond +-``tail`` (3.49), are drawn exactly (:func:`_normal_tail`)."""
+    from statistics import NormalDist
+
+    nd = NormalDist()
+    knots = np.array([nd.inv_cdf(i / _BINS) for i in range(1, _BINS)])  # p = 1/4096 ... 4095/4096
+    q, dq = np.zeros(_BINS, np.float32), np.zeros(_BINS, np.float32)
+    q[1:-1] = knots[:-1]
+    dq[1:-1] = np.diff(knots)
+    return q, dq, float(-knots[0])
 
 
-_KN, _WN, _FN = _ziggurat_tables()
-_ZIG_R = 3.442619855899
+_BINS = 4096
+_Q, _DQ, _TAIL = _quantile_tables()
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _UNIT = np.arange(256) / 255.0  # texel value / 255, looked up (the same float64 as the division)
 
@@ -53,29 +49,41 @@ def _uniform(x):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _normal(x):  # pragma: no cover (compiled)
-    """N(0, 1) from the 64-bit hash ``x`` by the ziggurat: the low 7 bits pick the layer, the high
-    32 the signed abscissa; the rare draws outside the layer's box re-hash ``x`` for more bits."""
+def _normal_fast(x):  # pragma: no cover (compiled)
+    """N(0, 1) from the top 32 bits of the 64-bit hash ``x`` by the tabulated quantile (no
+    branch; wrong, and to be replaced by :func:`_normal_tail`, where :func:`_in_tail`)."""
+    t = np.uint32(x >> np.uint64(32))
+    b = np.int64(t >> np.uint32(20))
+    frac = (np.float32(np.int32(t & np.uint32(0xFFFFF))) + np.float32(0.5)) * np.float32(1.0 / 1048576.0)
+    return _Q[b] + frac * _DQ[b]
+
+
+@numba.njit(cache=True, nogil=True)
+def _in_tail(x):  # pragma: no cover (compiled)
+    """The top 12 bits of ``x`` pick one of the two tail bins (p < 1/4096 or p >= 4095/4096)."""
+    b = x >> np.uint64(52)
+    return (b == np.uint64(0)) | (b == np.uint64(_BINS - 1))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _normal_tail(x):  # pragma: no cover (compiled)
+    """N(0, 1) conditioned on |z| > ``_TAIL`` (sign from the tail bin of ``x``), by Marsaglia's
+    tail method (1964) with uniforms from re-hashing ``x``."""
+    sign = -1.0 if (x >> np.uint64(52)) == np.uint64(0) else 1.0
     while True:
-        iz = np.int64(x & np.uint64(127))
-        hz = np.int64(np.int32(np.uint32(x >> np.uint64(32))))
-        if abs(hz) < _KN[iz]:
-            return hz * _WN[iz]
         x = _mix64(x + _GOLDEN)
-        if iz == 0:  # the tail beyond r
-            while True:
-                u1 = _uniform(x)
-                x = _mix64(x + _GOLDEN)
-                u2 = _uniform(x)
-                x = _mix64(x + _GOLDEN)
-                t = -np.log(1.0 - u1) / _ZIG_R
-                y = -np.log(1.0 - u2)
-                if y + y >= t * t:
-                    return _ZIG_R + t if hz > 0 else -_ZIG_R - t
-        v = hz * _WN[iz]
-        if _FN[iz] + _uniform(x) * (_FN[iz - 1] - _FN[iz]) < np.exp(-0.5 * v * v):
-            return v
+        u1 = 1.0 - _uniform(x)  # (0, 1]
         x = _mix64(x + _GOLDEN)
+        u2 = 1.0 - _uniform(x)
+        a = -np.log(u1) / _TAIL
+        if -2.0 * np.log(u2) > a * a:
+            return np.float32(sign * (_TAIL + a))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _normal(x):  # pragma: no cover (compiled)
+    """N(0, 1) from the 64-bit hash ``x`` (its top 32 bits; see :func:`_normal_fast`)."""
+    return _normal_tail(x) if _in_tail(x) else _normal_fast(x)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -87,29 +95,22 @@ def standard_normal(seed, out):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _draws(seed, i0, gauss, uni, slow):  # pragma: no cover (compiled)
-    """Pixels ``i0 + j``: one 64-bit hash of (seed, pixel) gives a normal (ziggurat: bits 0-6 and
-    32-63) and a uniform (bits 7-30, which the ziggurat's first try leaves unused).
+def _draws(seed, i0, gauss, uni, tail):  # pragma: no cover (compiled)
+    """Pixels ``i0 + j``: one 64-bit hash of (seed, pixel) gives a normal (:func:`_normal`, the
+    top 32 bits) and a uniform (the low 24 bits).
 
-    The first two loops have no branch (the compiler vectorises them): the hashes and the
-    uniforms, then the ziggurat's first try, which is taken for about 99 % of the draws; the few
-    that fall outside their layer's box are finished by :func:`_normal` in a third loop (the
-    same value :func:`_normal` gives from the start)."""
+    The first loop has no branch (the compiler vectorises it); the draws that fall in a tail bin
+    (1 in 2048) are finished in a second loop."""
     s = np.uint64(seed)
     n = gauss.shape[0]
     for j in range(n):
         x = _mix64(s + np.uint64(i0 + j) * _GOLDEN)
-        slow[j] = x
-        uni[j] = np.float32(np.float64((x >> np.uint64(7)) & np.uint64(0xFFFFFF)) * (1.0 / 16777216.0))
+        uni[j] = np.float32(np.int32(x & np.uint64(0xFFFFFF))) * np.float32(1.0 / 16777216.0)
+        gauss[j] = _normal_fast(x)
+        tail[j] = _in_tail(x)
     for j in range(n):
-        x = slow[j]
-        iz = np.int64(x & np.uint64(127))
-        hz = np.int64(np.int32(np.uint32(x >> np.uint64(32))))
-        gauss[j] = np.float32(hz * _WN[iz])
-        slow[j] = x if abs(hz) >= _KN[iz] else np.uint64(0)
-    for j in range(n):
-        if slow[j] != 0:
-            gauss[j] = _normal(slow[j])
+        if tail[j]:
+            gauss[j] = _normal_tail(_mix64(s + np.uint64(i0 + j) * _GOLDEN))
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -130,13 +131,13 @@ def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dr
     h, w = depth.shape
     gauss = np.empty(w, np.float32)
     uni = np.empty(w, np.float32)
-    slow = np.empty(w, np.uint64)
+    tail = np.empty(w, np.bool_)
     up = np.zeros(w, np.bool_)  # jumps between row r - 1 and row r
     down = np.zeros(w, np.bool_)  # between row r and row r + 1
     side = np.zeros(w + 1, np.bool_)  # side[c + 1]: between (r, c) and (r, c + 1); the ends stay False
     inv_quantum = 1.0 / quantum if quantum > 0 else 0.0
     for r in range(h):
-        _draws(seed, r * w, gauss, uni, slow)
+        _draws(seed, r * w, gauss, uni, tail)
         row = depth[r]
         if r + 1 < h:
             _row_jumps(row, depth[r + 1], jump_ratio, down)

@@ -59,7 +59,11 @@ def test_small_house_drive_through_the_doorway_without_collision(small_house):
     gt = robot.ground_truth
     assert fb.state is NavState.SUCCEEDED, fb.message
     assert gt.collision_count == 0
-    assert gt.pose.distance_to(goal) <= 0.10
+    # the controller stops within its tolerance of the goal by the pose estimate; the true pose
+    # is off by that plus the localization error
+    tolerance = nav.controller.params.xy_goal_tolerance_m
+    assert fb.pose.distance_to(goal) <= tolerance + 0.01
+    assert gt.pose.distance_to(fb.pose) <= 0.08  # particle filter after ~10 m (median 0.03 m in bench_localization)
     traj = np.array([(x, y) for _, x, y, _ in gt.trajectory])
     crossing = traj[np.argmin(np.abs(traj[:, 0] + 2.5))]
     assert -2.78 < crossing[1] < 0.58

@@ -96,7 +96,7 @@ def test_the_per_pixel_normals_are_standard_normal():
     assert stats.kurtosis(x, fisher=False) == pytest.approx(3.0, abs=0.05)
     assert stats.kstest(x, "norm").pvalue > 1e-3
     assert (np.abs(x) > 3).mean() == pytest.approx(2 * stats.norm.sf(3), rel=0.15)
-    # the far tail and its signs
+    # the tail bins (|z| > 3.49, drawn exactly) and their signs
     beyond = x[np.abs(x) > 3.5]
     assert len(beyond) == pytest.approx(len(x) * 2 * stats.norm.sf(3.5), rel=0.25)
     assert 0.3 < (beyond > 0).mean() < 0.7
