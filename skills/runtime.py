@@ -62,6 +62,9 @@ DEFAULT_WORLD = "apartment"
 DEFAULT_COMMAND = "Hi robot, can you take me to the dining table?"
 SPEECH_START_S = 0.5
 """When the commander starts speaking, seconds after the run starts."""
+
+#: how many of Whisper's best transcripts the speech service returns (trees/mission.yaml reads 5)
+STT_ALTERNATIVES = 5
 SIM_CAMERA_HZ = 3.0
 """Frame rate of the simulated D435i in missions (each frame is ray-cast on the CPU)."""
 
@@ -232,7 +235,8 @@ def register_factories(services: Any, maps: MapFiles, *, touring: bool, model_ca
     def stt(_: Any) -> Any:
         from language.stt import create_stt
 
-        return _cached(cache, "stt", lambda: create_stt("whisper", cpu_threads=2))
+        # five best transcripts: the mission's classify_intent keeps the most confident reading
+        return _cached(cache, "stt", lambda: create_stt("whisper", cpu_threads=2, alternatives=STT_ALTERNATIVES))
 
     def intent(_: Any) -> Any:
         from language.intent import IntentClassifier

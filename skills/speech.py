@@ -9,6 +9,7 @@ on ``/speech/heard`` and ``/speech/said``.
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any, Literal
 
@@ -79,9 +80,20 @@ class Listen(Skill):
             96.0, ge=0.0, le=5000.0,
             description="real time only: start recognising after this much silence, before the end is certain "
                         "(0: wait for the end)")
+        alternatives: int = Field(
+            1, ge=1, le=10,
+            description="also write the recogniser's best N transcripts to heard_alternatives (for "
+                        "classify_intent's alternatives: true; the stt engine must be built with alternatives=N)")
 
     params: Params
     WRITES = {"heard": str, "speech_end_ns": int}
+
+    @classmethod
+    def writes_for(cls, params: SkillParams) -> Mapping[str, Any]:
+        keys = dict(cls.WRITES)
+        if getattr(params, "alternatives", 1) > 1:
+            keys["heard_alternatives"] = list
+        return keys
 
     def setup(self, **kwargs: Any) -> None:
         super().setup(**kwargs)
@@ -150,6 +162,9 @@ class Listen(Skill):
             return Status.FAILURE
         self.write("heard", text)
         self.write("speech_end_ns", int(self.speech_end_ns))
+        if self.params.alternatives > 1:
+            readings = [t.strip() for t, _ in result.alternatives[: self.params.alternatives] if t.strip()]
+            self.write("heard_alternatives", readings or [text])
         self.feedback_message = f"heard '{text}'"
         return Status.SUCCESS
 
@@ -168,8 +183,22 @@ class ClassifyIntent(Skill):
     """
 
     type_name = "classify_intent"
+
+    class Params(SkillParams):
+        alternatives: bool = Field(
+            False, description="classify every transcript in heard_alternatives (the recogniser's n best, "
+                               "from listen's alternatives: N) and keep the most confident reading")
+
+    params: Params
     READS = {"heard": str}
     WRITES = {"target_label": str, "intent_probability": float}
+
+    @classmethod
+    def reads_for(cls, params: SkillParams) -> Mapping[str, Any]:
+        keys = dict(cls.READS)
+        if getattr(params, "alternatives", False):
+            keys["heard_alternatives"] = list
+        return keys
 
     def setup(self, **kwargs: Any) -> None:
         super().setup(**kwargs)
@@ -181,7 +210,12 @@ class ClassifyIntent(Skill):
         if not text:
             self.feedback_message = "nothing heard to classify"
             return Status.FAILURE
-        result = self.intent.classify(text)
+        readings = self.read("heard_alternatives") if self.params.alternatives else None
+        if readings:
+            result = self.intent.classify_alternatives([str(t) for t in readings])
+            text = result.text
+        else:
+            result = self.intent.classify(text)
         self.write("intent_probability", float(result.probability))
         if result.label is None:
             self.write("target_label", None)
@@ -189,7 +223,8 @@ class ClassifyIntent(Skill):
             self.feedback_message = f"not understood: '{text}'{best}"
             return Status.FAILURE
         self.write("target_label", result.label)
-        self.feedback_message = f"wants '{result.label}' (p={result.probability:.2f})"
+        reading = f", reading '{text}'" if readings and text != self.read("heard") else ""
+        self.feedback_message = f"wants '{result.label}' (p={result.probability:.2f}{reading})"
         return Status.SUCCESS
 
 

@@ -9,8 +9,10 @@ description: >
 parameters:
   listen_attempts: {type: int, default: 3, description: how many times to ask before giving up}
   listen_timeout_s: {type: float, default: 30.0, description: how long one listen waits for speech}
+  alternatives: {type: int, default: 5, description: "the recogniser's best N transcripts the classifier reads (1: only the best)"}
 blackboard:
   heard: {type: str, description: the transcript}
+  heard_alternatives: {type: list, description: "the recogniser's best transcripts, best first"}
   speech_end_ns: {type: int, description: when the commander stopped speaking (run clock)}
   target_label: {type: str, description: the COCO class asked for}
   intent_probability: {type: float}
@@ -41,8 +43,8 @@ root:
                 name: listen and classify
                 memory: true
                 children:
-                  - {type: listen, params: {timeout_s: "${listen_timeout_s}"}}
-                  - {type: classify_intent}
+                  - {type: listen, params: {timeout_s: "${listen_timeout_s}", alternatives: "${alternatives}"}}
+                  - {type: classify_intent, params: {alternatives: true}}
               - type: sequence
                 name: not understood
                 memory: true

@@ -51,3 +51,48 @@ def test_listen_gives_up_in_silence(model_cache: dict[str, Any], sim_services: A
     run = start_tree(LISTEN_TREE.replace("timeout_s: 8.0", "timeout_s: 2.0"), services)
     assert run.run(5.0).value == "FAILURE"
     assert "heard nothing within 2 s" in run.history[-1]["listen"][1]
+
+
+NBEST_TREE = """
+name: listen_nbest
+blackboard:
+  heard: {type: str}
+  speech_end_ns: {type: int}
+  heard_alternatives: {type: list}
+  target_label: {type: str}
+  intent_probability: {type: float}
+root:
+  type: sequence
+  memory: true
+  children:
+    - {type: listen, params: {timeout_s: 8.0, alternatives: 3}}
+    - {type: classify_intent, params: {alternatives: true}}
+"""
+
+
+def test_classify_reads_the_recognisers_best_transcripts(model_cache: dict[str, Any], sim_services: Any,
+                                                          start_tree: Any) -> None:
+    from language.intent import IntentClassifier
+
+    services = _services_with_commander(sim_services, model_cache, "Could you take me to the couch, please?")
+    services.factories["stt"] = lambda s: model_cache.setdefault("stt_nbest3", create_stt("whisper", alternatives=3))
+    services.factories["intent"] = lambda s: model_cache.setdefault("intent", IntentClassifier.load())
+    run = start_tree(NBEST_TREE, services)
+    assert run.run(10.0).value == "SUCCESS"
+    readings = run.bb("heard_alternatives")
+    assert isinstance(readings, list) and 1 <= len(readings) <= 3 and readings[0] == run.bb("heard")
+    assert run.bb("target_label") == "couch"
+    best = max(model_cache["intent"].classify_batch(readings), key=lambda r: r.probability)
+    assert run.bb("intent_probability") == best.probability
+
+
+def test_a_tree_must_declare_the_alternatives_key() -> None:
+    import pytest
+
+    from orchestrator.loader import build, load_tree_text
+    from orchestrator.registry import default_registry
+    from semnav.errors import ConfigError
+
+    text = NBEST_TREE.replace("  heard_alternatives: {type: list}\n", "")
+    with pytest.raises(ConfigError, match="heard_alternatives"):
+        build(load_tree_text(text, default_registry()))
