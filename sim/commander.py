@@ -21,7 +21,7 @@ import numpy as np
 from semnav.clock import NS_PER_S
 from sim.audio import SAMPLE_RATE_HZ, SimMicrophone, SimSpeaker, SpokenLine, espeak
 
-__all__ = ["Commander", "Utterance", "VOICES"]
+__all__ = ["Commander", "Utterance", "VOICES", "voiced_end_s"]
 
 log = logging.getLogger(__name__)
 
@@ -31,17 +31,36 @@ VOICES: tuple[str, ...] = ("en-us", "en-us+m3", "en-us+f2", "en-gb", "en-gb+f3",
 
 @dataclass(frozen=True)
 class Utterance:
-    """What the commander said, when, and how."""
+    """What the commander said, when, and how.
+
+    Attributes:
+        duration_s: length of the synthesized clip (espeak-ng ends it with about 0.35 s of silence).
+        voiced_s: from the clip's start to the end of its last voiced 10 ms frame.
+    """
 
     text: str
     start_ns: int
     duration_s: float
     voice: str
     rate_wpm: int
+    voiced_s: float | None = None
 
     @property
     def end_ns(self) -> int:
-        return self.start_ns + int(self.duration_s * NS_PER_S)
+        """When the speech ends (the last voiced sound, not the clip's trailing silence)."""
+        return self.start_ns + int((self.duration_s if self.voiced_s is None else self.voiced_s) * NS_PER_S)
+
+
+def voiced_end_s(audio: np.ndarray, sample_rate_hz: int = SAMPLE_RATE_HZ, frame_ms: float = 10.0,
+                 threshold: float = 0.02) -> float:
+    """End of the last frame whose RMS is at least ``threshold`` times the loudest frame's (0 if silent)."""
+    n = max(1, int(sample_rate_hz * frame_ms / 1000.0))
+    frames = len(audio) // n
+    if frames == 0:
+        return 0.0
+    rms = np.sqrt(np.mean(np.square(audio[: frames * n].reshape(frames, n).astype(np.float64)), axis=1))
+    loud = np.nonzero(rms >= threshold * rms.max())[0] if rms.max() > 0 else np.zeros(0, int)
+    return float((loud[-1] + 1) * n / sample_rate_hz) if loud.size else 0.0
 
 
 class Commander:
@@ -94,7 +113,7 @@ class Commander:
         audio = espeak(text, voice, rate)
         peak = float(np.max(np.abs(audio))) if len(audio) else 1.0
         self._mic.schedule(audio / max(peak, 1e-6), at_ns, gain)
-        utt = Utterance(text, at_ns, len(audio) / SAMPLE_RATE_HZ, voice, rate)
+        utt = Utterance(text, at_ns, len(audio) / SAMPLE_RATE_HZ, voice, rate, voiced_end_s(audio))
         self.history.append(utt)
         log.info("commander says %r at %.2f s (voice %s, %d wpm)", text, at_ns / NS_PER_S, voice, rate)
         return utt

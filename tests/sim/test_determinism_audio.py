@@ -137,3 +137,20 @@ def test_commander_repeats_the_request_when_the_robot_asks(apartment):
     robot.speaker.say("Which one?")
     robot.speaker.say("Which one now?")  # the third question exceeds max_repeats
     assert len(commander.history) == 3
+
+
+def test_the_utterance_ends_with_the_voice_not_the_clip(apartment):
+    from sim.audio import espeak
+    from sim.commander import voiced_end_s
+
+    audio = espeak("take me to the refrigerator", "en-us", 160)
+    end = voiced_end_s(audio)
+    clip = len(audio) / 16_000
+    assert 0.15 < clip - end < 0.6  # espeak-ng pads its clip with silence
+    tail = audio[int(end * 16_000):]
+    assert float(np.max(np.abs(tail))) < 0.05 * float(np.max(np.abs(audio)))
+    assert voiced_end_s(np.zeros(1600, np.float32)) == 0.0
+    clock = SimClock()
+    robot = SimRobot(apartment, clock, np.random.default_rng(0), SMALL_CAMERA)
+    utt = Commander(robot.microphone, np.random.default_rng(4)).say("take me to the refrigerator", at_ns=S)
+    assert utt.voiced_s is not None and utt.end_ns == S + int(utt.voiced_s * S) < S + int(utt.duration_s * S)
