@@ -219,7 +219,7 @@ def _run_speech_data(args: argparse.Namespace) -> int:
 def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", type=Path, default=None, help="a head trained by 'semnav train intent'")
     p.add_argument("--huric", type=Path, default=None,
-                   help="the HuRIC 'en' folder (default: ../shared/data/huric/en beside the repository)")
+                   help="the HuRIC corpus' 'en' folder (not shipped); not given = the HuRIC sets are skipped")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--speech", type=int, default=0, metavar="N",
                    help="also synthesize N commands with espeak-ng and run them through whisper")
@@ -231,10 +231,6 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
                    help="classify whisper's K best transcripts and keep the most confident (default 1: the best "
                         "transcript only; at most --beam-size)")
     p.add_argument("--json", type=Path, default=None, help="also write all figures to this JSON file")
-
-
-def _default_huric() -> Path:
-    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "huric" / "en"
 
 
 def _print_scores(console: object, title: str, results: dict[str, object]) -> None:
@@ -261,19 +257,26 @@ def _run_eval(args: argparse.Namespace) -> int:
     from semnav.errors import ConfigError, InputError, ModelError
 
     console = Console()
-    huric_root = args.huric or _default_huric()
+    huric: list = []
+    huric_other: list = []
     try:
         classifier = IntentClassifier.load(args.weights)
-        huric = huric_examples(huric_root)
-        huric_other = huric_examples(huric_root, with_target=False)
+        if args.huric is not None:
+            huric = huric_examples(args.huric)
+            huric_other = huric_examples(args.huric, with_target=False)
     except (ModelError, InputError) as exc:
         _error(str(exc))
         return EXIT_FAILURE
+    if args.huric is None:
+        console.print("no --huric folder: the HuRIC sets are skipped (and the speech set draws from "
+                      "generated commands only)")
     heldout = default_heldout(args.seed)
     figures: dict[str, object] = {}
     sets = (("held-out generated", heldout), ("HuRIC (COCO targets)", huric),
             ("HuRIC, no COCO target (should be not understood)", huric_other))
     for name, examples in sets:
+        if not examples:
+            continue
         results = evaluate_text(classifier, examples)
         _print_scores(console, f"{name}: {len(examples)} commands", results)
         figures[name] = {k: v.as_dict() for k, v in results.items()}

@@ -14,16 +14,15 @@ from typing import Any
 from semnav.commands import EXIT_INVALID, EXIT_OK, Command
 
 _WEIGHTS = Path(__file__).resolve().parent / "weights"
-_DEFAULT_WORLDS = Path(__file__).resolve().parents[1] / ".." / "shared" / "worlds"
 
 
 def _common(p: argparse.ArgumentParser, minutes: float) -> None:
     p.add_argument(
         "--worlds",
         type=Path,
-        default=_DEFAULT_WORLDS,
-        help="folder with the AWS Gazebo worlds whose COCO meshes are placed in random rooms "
-        "(default ../shared/worlds); missing = procedural objects only",
+        default=None,
+        help="folder with Gazebo worlds (aws-small-house/, aws-bookstore/) whose COCO meshes are placed "
+        "in random rooms; not given = procedural objects only (the shipped weights used them)",
     )
     p.add_argument("--frames", type=int, default=1400, help="randomized frames to render (default 1400)")
     p.add_argument("--minutes", type=float, default=minutes, help=f"training wall time (default {minutes})")
@@ -69,7 +68,9 @@ def _frames(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     for seed in args.data_seeds or [args.seed]:
         path = args.cache / f"frames_sim_s{seed}_n{args.frames}.npz"
         if not path.is_file():
-            worlds = args.worlds if args.worlds.is_dir() else None
+            worlds = args.worlds
+            if worlds is None:
+                print("no --worlds folder: the rooms get procedural objects only, no Gazebo meshes")
             with Progress() as bar:
                 task = bar.add_task(f"rendering {args.frames} randomized frames (seed {seed})", total=args.frames)
                 generate_cache(path, args.frames, seed, worlds, progress=lambda n, t=task: bar.update(t, completed=n))
@@ -82,6 +83,8 @@ def _validate(args: argparse.Namespace) -> str | None:
         return f"--frames must lie in 1..100000, got {args.frames}"
     if not 0 < args.minutes <= 600:
         return f"--minutes must lie in (0, 600], got {args.minutes}"
+    if args.worlds is not None and not args.worlds.is_dir():
+        return f"--worlds {args.worlds} is not a folder (give the folder that holds the Gazebo worlds)"
     return None
 
 

@@ -1,9 +1,9 @@
 """Training data for the detector and the PointNet: randomized rooms rendered as RGB-D.
 
 Domain randomization (Tobin et al. 2017): every frame is a new room of random size with
-random wall/floor textures, filled with COCO-class objects (the meshes of the AWS worlds
-in ``../shared/worlds`` placed at random, not in the evaluation layouts, and procedurally
-built furniture), non-COCO distractors, random lighting, random camera pose and
+random wall/floor textures, filled with COCO-class objects (the meshes of the AWS worlds,
+from the folder given as ``--worlds``, placed at random, not in the evaluation layouts, and
+procedurally built furniture), non-COCO distractors, random lighting, random camera pose and
 intrinsics, and D435i-like depth noise. Each frame comes with ground-truth instance and
 class masks.
 

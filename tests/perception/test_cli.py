@@ -19,3 +19,5 @@ def test_bad_arguments_exit_2_with_a_message(path: tuple[str, ...], capsys: pyte
     assert "--frames must lie in 1..100000, got 0" in capsys.readouterr().out
     assert cmd.run(parser.parse_args(["--minutes", "-1"])) == EXIT_INVALID
     assert "--minutes must lie in (0, 600]" in capsys.readouterr().out
+    assert cmd.run(parser.parse_args(["--worlds", "/no/such/folder"])) == EXIT_INVALID
+    assert "--worlds /no/such/folder is not a folder" in capsys.readouterr().out
