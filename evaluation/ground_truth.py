@@ -21,10 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
-from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from mapping.grid import OccupancyGrid
+from mapping.grid import OccupancyGrid, free_space_graph
 from semnav.geometry import Pose2D
 
 __all__ = ["GroundTruthSpace", "ObjectGoal", "OBSTACLE_HEIGHT_M", "ground_truth_grid", "goal_of_object"]
@@ -85,31 +84,7 @@ class GroundTruthSpace:
                 raise ValueError(f"the point {reachable_from} is not free space of the ground-truth grid")
             self.free = labels == labels[r, c]
         self.start_ok = self.free & (dist_m > robot_radius_m + clearance_m)
-        self._graph = self._build_graph(self.free)
-
-    @staticmethod
-    def _build_graph(free: NDArray[np.bool_]) -> coo_matrix:
-        h, w = free.shape
-        idx = np.arange(h * w).reshape(h, w)
-        rows: list[NDArray[np.int64]] = []
-        cols: list[NDArray[np.int64]] = []
-        vals: list[NDArray[np.float64]] = []
-        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-            r0, r1 = max(0, -dr), h - max(0, dr)
-            c0, c1 = max(0, -dc), w - max(0, dc)
-            a = free[r0:r1, c0:c1]
-            b = free[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
-            ok = a & b
-            if dr and dc:  # no corner cutting: both side cells free
-                ok &= free[r0 + dr:r1 + dr, c0:c1] & free[r0:r1, c0 + dc:c1 + dc]
-            src = idx[r0:r1, c0:c1][ok]
-            dst = idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc][ok]
-            cost = math.sqrt(2.0) if dr and dc else 1.0
-            rows += [src, dst]
-            cols += [dst, src]
-            vals += [np.full(src.size, cost), np.full(src.size, cost)]
-        n = h * w
-        return coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+        self._graph = free_space_graph(self.free)
 
     def cell_of(self, x_m: float, y_m: float) -> int | None:
         """Flat index of the cell holding (x, y), or None when outside the grid."""

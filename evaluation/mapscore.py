@@ -218,5 +218,5 @@ def trajectory_from_log(log_path: str | Path) -> list[tuple[float, float]]:
     """The localised path of a run (``/robot/pose``), for the plot."""
     from orchestrator.replay import LogReader
 
-    return [(m.decode().pose.position.x, m.decode().pose.position.y)
-            for m in LogReader(log_path).messages(["/robot/pose"])]
+    poses = (m.decode().pose.position for m in LogReader(log_path).messages(["/robot/pose"]))
+    return [(p.x, p.y) for p in poses]

@@ -8,8 +8,10 @@ lower-left corner in ``map``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -18,7 +20,7 @@ from numpy.typing import NDArray
 from semnav.errors import ConfigError
 from semnav.geometry import Pose2D
 
-__all__ = ["OccupancyGrid", "UNKNOWN", "FREE", "OCCUPIED", "load_map_yaml", "save_map_yaml"]
+__all__ = ["OccupancyGrid", "UNKNOWN", "FREE", "OCCUPIED", "load_map_yaml", "save_map_yaml", "free_space_graph"]
 
 UNKNOWN = -1
 FREE = 0
@@ -187,3 +189,33 @@ def save_map_yaml(grid: OccupancyGrid, path: str | Path, *, occupied_thresh: flo
     }
     path.write_text(yaml.safe_dump(meta, sort_keys=False))
     return path
+
+
+def free_space_graph(free: NDArray[np.bool_], cell_m: float = 1.0) -> Any:
+    """The 8-connected graph of the ``free`` cells of a grid, for shortest paths (scipy csgraph).
+
+    Node ``r * width + c`` is cell (r, c); edges join free neighbours, weighted ``cell_m`` (or
+    ``sqrt(2) * cell_m`` diagonally); a diagonal step needs both side cells free (no corner
+    cutting). Returns a symmetric ``scipy.sparse.csr_matrix``.
+    """
+    from scipy.sparse import coo_matrix
+
+    h, w = free.shape
+    idx = np.arange(h * w).reshape(h, w)
+    rows: list[NDArray[np.int64]] = []
+    cols: list[NDArray[np.int64]] = []
+    vals: list[NDArray[np.float64]] = []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        r0, r1 = max(0, -dr), h - max(0, dr)
+        c0, c1 = max(0, -dc), w - max(0, dc)
+        ok = free[r0:r1, c0:c1] & free[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
+        if dr and dc:
+            ok &= free[r0 + dr:r1 + dr, c0:c1] & free[r0:r1, c0 + dc:c1 + dc]
+        src = idx[r0:r1, c0:c1][ok]
+        dst = idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc][ok]
+        cost = cell_m * (math.sqrt(2.0) if dr and dc else 1.0)
+        rows += [src, dst]
+        cols += [dst, src]
+        vals += [np.full(src.size, cost), np.full(src.size, cost)]
+    n = h * w
+    return coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()

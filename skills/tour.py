@@ -21,7 +21,7 @@ from py_trees.common import Status
 from pydantic import Field
 from scipy import ndimage
 
-from mapping.grid import OccupancyGrid, save_map_yaml
+from mapping.grid import OccupancyGrid, free_space_graph, save_map_yaml
 from orchestrator.skill import Skill, SkillParams
 from semnav.clock import NS_PER_S
 from semnav.geometry import se3_from_pose2d
@@ -195,27 +195,6 @@ class SaveMaps(Skill):
 
 
 
-def _passable_graph(passable: np.ndarray, resolution_m: float) -> Any:
-    """8-connected graph of the ``passable`` cells (edge weights in metres), for geodesic distances."""
-    from scipy.sparse import coo_matrix
-
-    h, w = passable.shape
-    idx = np.arange(h * w).reshape(h, w)
-    rows, cols, weights = [], [], []
-    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = passable[max(0, -dr):h - max(0, dr), max(0, -dc):w - max(0, dc)]
-        b = passable[max(0, dr):h - max(0, -dr), max(0, dc):w - max(0, -dc)]
-        both = a & b
-        ia = idx[max(0, -dr):h - max(0, dr), max(0, -dc):w - max(0, dc)][both]
-        ib = idx[max(0, dr):h - max(0, -dr), max(0, dc):w - max(0, -dc)][both]
-        rows.append(ia)
-        cols.append(ib)
-        weights.append(np.full(ia.size, resolution_m * math.hypot(dr, dc)))
-    r, c, wt = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
-    return coo_matrix((np.concatenate([wt, wt]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                      shape=(h * w, h * w)).tocsr()
-
-
 def coverage_waypoints(grid: OccupancyGrid, start_xy: tuple[float, float], spacing_m: float,
                        min_clearance_m: float, passage_clearance_m: float = 0.3) -> list[tuple[float, float]]:
     """Points covering the free space of ``grid`` about ``spacing_m`` apart, in visiting order.
@@ -255,7 +234,7 @@ def coverage_waypoints(grid: OccupancyGrid, start_xy: tuple[float, float], spaci
         return []
     w = grid.width
     nodes = [int(r0) * w + int(c0)] + [r * w + c for r, c in cells]
-    dist = dijkstra(_passable_graph(region, grid.resolution_m), indices=nodes)[:, nodes]  # (1+P, 1+P)
+    dist = dijkstra(free_space_graph(region, grid.resolution_m), indices=nodes)[:, nodes]  # (1+P, 1+P)
     ordered: list[tuple[float, float]] = []
     left = set(range(1, len(nodes)))
     here = 0

@@ -35,3 +35,19 @@ def test_unknown_cells_survive_round_trip(tmp_path):
     g = OccupancyGrid(data, 0.05)
     again = load_map_yaml(save_map_yaml(g, tmp_path / "u.yaml"))
     assert np.array_equal(again.data, data)
+
+
+def test_free_space_graph_weights_and_no_corner_cutting() -> None:
+    import math
+
+    from scipy.sparse.csgraph import dijkstra
+
+    from mapping.grid import free_space_graph
+
+    free = np.ones((3, 3), bool)
+    free[1, 1] = False  # a pillar in the middle
+    d = dijkstra(free_space_graph(free, cell_m=0.05), indices=0)
+    assert d[2] == pytest.approx(0.10)          # along the top row
+    assert d[8] == pytest.approx(0.20)          # around the pillar, no diagonal past it
+    free[1, 1] = True
+    assert dijkstra(free_space_graph(free, 0.05), indices=0)[8] == pytest.approx(0.10 * math.sqrt(2))
