@@ -162,7 +162,7 @@ def depth_noise(depth, cos_inc, seed, z_min, z_max, k_sigma, jump_ratio, edge_dr
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def block_flags(c_gid, c_prim, c_t, q, group, nbx, nby, invalid_id, cam, code, edges, geom_edges, geom_seen,
-                offsets, tri_patch, fx, fy, cx, cy, step, z_near, flags):  # pragma: no cover (compiled)
+                offsets, tri_patch, fx, fy, cx, cy, step, z_near, flags, cand, tri_v, R, origin):  # pragma: no cover
     """flags[by, bx] = 0 where every pixel of the block must see what its four corner rays hit, else 1
     (blocks that come in as 2 were kept at a coarser level and stay 0).
 
@@ -174,10 +174,20 @@ def block_flags(c_gid, c_prim, c_t, q, group, nbx, nby, invalid_id, cam, code, e
     :func:`sim.render.edges_and_patches`. The corners are ``c_*[by * q, bx * q]`` of grids of
     the finest level; ``cam``, ``code``, ``geom_seen``: see :func:`project_vertices`. An edge
     behind every corner hit of the ``group`` x ``group`` block cells it spans is skipped.
+
+    ``cand`` (nby, nbx), or empty to skip this: the blocks whose corners hit one or two planar
+    patches (no miss) are split candidates for :func:`plan_splits`. The edge test of a block
+    with two uses the farther of the two planes at the four corners (the farthest either
+    plane gets inside the block), and ``cand`` ends as the one watched edge in front that
+    passes through the block (edges with the same two end points count as one), -2 for
+    several, -3 for none; -1 marks the other blocks.
     """
     bmax = np.empty((nby, nbx), np.float64)
+    splitting = cand.shape[0] > 0
     for by in range(nby):
         for bx in range(nbx):
+            if splitting:
+                cand[by, bx] = -1
             if flags[by, bx] == 2:  # kept at a coarser level: nothing to test
                 flags[by, bx] = 0
                 bmax[by, bx] = -np.inf
@@ -193,6 +203,14 @@ def block_flags(c_gid, c_prim, c_t, q, group, nbx, nby, invalid_id, cam, code, e
                 zmax = max(zmax, c_t[y, x])
             flags[by, bx] = 0 if same else 1
             bmax[by, bx] = np.inf if g == invalid_id else zmax
+            if splitting and same and g != invalid_id:
+                cand[by, bx] = -3  # one plane: the corner hits bound it over the block
+            elif splitting and not same:
+                z2 = _two_patch_zmax(c_gid, c_prim, y0, x0, q, invalid_id, offsets, tri_patch, tri_v, R, origin, fx,
+                                     fy, cx, cy, step)
+                if z2 > 0.0:
+                    cand[by, bx] = -3
+                    bmax[by, bx] = z2
     r = step / 4.0 + 0.5  # a segment point lies within step/4 of a sample; +0.5 px margin
     lo_u, lo_v = -r, -r
     hi_u, hi_v = nbx * step + r, nby * step + r
@@ -200,12 +218,76 @@ def block_flags(c_gid, c_prim, c_t, q, group, nbx, nby, invalid_id, cam, code, e
     cell = np.full((ncy, ncx), -np.inf)  # the farthest corner hit of the blocks to test in each cell
     for by in range(nby):
         for bx in range(nbx):
-            if flags[by, bx] == 0:
+            if flags[by, bx] == 0 or (splitting and cand[by, bx] != -1):
                 cell[by // group, bx // group] = max(cell[by // group, bx // group], bmax[by, bx])
     for gi in range(geom_edges.shape[0] - 1):
         if geom_seen[gi]:
             _flag_edges(edges, geom_edges[gi], geom_edges[gi + 1], cam, code, bmax, cell, group, nbx, nby, fx, fy,
-                        cx, cy, step, z_near, r, lo_u, hi_u, lo_v, hi_v, flags)
+                        cx, cy, step, z_near, r, lo_u, hi_u, lo_v, hi_v, flags, cand)
+
+
+@numba.njit(cache=True, nogil=True)
+def _same_edge(edges, cam, e1, e2):  # pragma: no cover (compiled)
+    """Edges ``e1`` and ``e2`` join the same two points (meshes that do not share vertices
+    between faces have two edges along each crease)."""
+    a1, b1, a2, b2 = edges[e1, 0], edges[e1, 1], edges[e2, 0], edges[e2, 1]
+    same_ab = cam[a1, 0] == cam[a2, 0] and cam[a1, 1] == cam[a2, 1] and cam[a1, 2] == cam[a2, 2] and (
+        cam[b1, 0] == cam[b2, 0] and cam[b1, 1] == cam[b2, 1] and cam[b1, 2] == cam[b2, 2])
+    same_ba = cam[a1, 0] == cam[b2, 0] and cam[a1, 1] == cam[b2, 1] and cam[a1, 2] == cam[b2, 2] and (
+        cam[b1, 0] == cam[a2, 0] and cam[b1, 1] == cam[a2, 1] and cam[b1, 2] == cam[a2, 2])
+    return same_ab or same_ba
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _plane_z(tri, tri_v, R, origin, u, v, fx, fy, cx, cy):  # pragma: no cover (compiled)
+    """z depth (optical frame) at pixel (u, v) of the plane of triangle ``tri``; <= 0 where the
+    ray through the pixel meets it behind the camera or not at all."""
+    dx, dy = (u - cx) / fx, (v - cy) / fy
+    d0 = R[0, 0] * dx + R[0, 1] * dy + R[0, 2]
+    d1 = R[1, 0] * dx + R[1, 1] * dy + R[1, 2]
+    d2 = R[2, 0] * dx + R[2, 1] * dy + R[2, 2]
+    ax, ay, az = tri_v[tri, 0, 0], tri_v[tri, 0, 1], tri_v[tri, 0, 2]
+    e1x, e1y, e1z = tri_v[tri, 1, 0] - ax, tri_v[tri, 1, 1] - ay, tri_v[tri, 1, 2] - az
+    e2x, e2y, e2z = tri_v[tri, 2, 0] - ax, tri_v[tri, 2, 1] - ay, tri_v[tri, 2, 2] - az
+    nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+    den = nx * d0 + ny * d1 + nz * d2
+    num = nx * (ax - origin[0]) + ny * (ay - origin[1]) + nz * (az - origin[2])
+    if den == 0.0:
+        return -1.0
+    return num / den
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _two_patch_zmax(c_gid, c_prim, y0, x0, q, invalid_id, offsets, tri_patch, tri_v, R, origin, fx, fy, cx, cy,
+                    step):  # pragma: no cover (compiled)
+    """For a block whose four corners hit exactly two planar patches (no miss): the farthest z
+    either patch's plane has at the four corners (and so anywhere in the block: 1/z is affine
+    in the pixel coordinates); 0 for any other block or a plane seen edge-on or from behind."""
+    pa = pb = -1
+    ta = tb = -1
+    for y, x in ((y0, x0), (y0, x0 + q), (y0 + q, x0), (y0 + q, x0 + q)):
+        g = c_gid[y, x]
+        if g == invalid_id:
+            return 0.0
+        tri = offsets[g] + c_prim[y, x]
+        p = tri_patch[tri]
+        if pa == -1 or p == pa:
+            pa, ta = p, tri
+        elif pb == -1 or p == pb:
+            pb, tb = p, tri
+        else:
+            return 0.0
+    if pb == -1:
+        return 0.0
+    zmax = 0.0
+    for y, x in ((y0, x0), (y0, x0 + q), (y0 + q, x0), (y0 + q, x0 + q)):
+        u, v = float(x) * step / q, float(y) * step / q
+        for tri in (ta, tb):
+            z = _plane_z(tri, tri_v, R, origin, u, v, fx, fy, cx, cy)
+            if not z > 0.0:
+                return 0.0
+            zmax = max(zmax, z)
+    return zmax
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -320,8 +402,10 @@ def _outcode(x, y, z, fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near):  # pragma
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, cell, group, nbx, nby, fx, fy, cx, cy, step, z_near, r, lo_u,
-                hi_u, lo_v, hi_v, flags):  # pragma: no cover (compiled)
-    """Flag the blocks that edges ``e_lo:e_hi`` pass through in front of the blocks' corner hits."""
+                hi_u, lo_v, hi_v, flags, cand):  # pragma: no cover (compiled)
+    """Flag the blocks that edges ``e_lo:e_hi`` pass through in front of the blocks' corner hits
+    (and note them in the split candidates' ``cand``, see :func:`block_flags`)."""
+    splitting = cand.shape[0] > 0
     half = step / 2.0
     for e in range(e_lo, e_hi):
         a, b = edges[e, 0], edges[e, 1]
@@ -381,20 +465,157 @@ def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, cell, group, nbx, nby, fx, f
             by1 = min(int(np.floor((v + r) / step)), nby - 1)
             for by in range(by0, by1 + 1):
                 for bx in range(bx0, bx1 + 1):
-                    if flags[by, bx] == 0 and zmin <= bmax[by, bx] * (1.0 + 1e-5) + 1e-6:
-                        flags[by, bx] = 1
+                    if zmin <= bmax[by, bx] * (1.0 + 1e-5) + 1e-6:
+                        if splitting:
+                            c = cand[by, bx]
+                            if c == -3:
+                                cand[by, bx] = e
+                            elif c >= 0 and c != e and not _same_edge(edges, cam, c, e):
+                                cand[by, bx] = -2
+                        if flags[by, bx] == 0:
+                            flags[by, bx] = 1
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, fy, cx, cy, step, z_near, band,
+                width, height, R, origin, line, side_corner, rays, owner):  # pragma: no cover (compiled)
+    """Blocks of the finest level split by one edge: their pixels outside a band along the edge
+    are shaded in closed form from the patch on their side, and only the band is cast.
+
+    A candidate of :func:`block_flags` with exactly one watched edge in front qualifies when the
+    edge's image crosses the whole block (its ends a pixel beyond it), every corner lies more
+    than ``band`` pixels from the edge's line and the corners on each side of it hit one patch.
+    Then nothing else can show outside the band on a side with corners: another surface would
+    need an edge in the block, or cover that side's part of the block, lying behind that side's
+    patch at the vertices of that part (its corners and the points where the band's border
+    crosses the block's border) and so, both being planes, everywhere in it. A side without
+    corners is cast. The border points are not known yet: their rays go to ``rays`` (row ``k``
+    for the block ``owner[k] // 2`` and side ``owner[k] % 2``, 0 = the line's positive side)
+    for :func:`confirm_splits`. Qualifying blocks get flag 3, ``line[by, bx]`` = (a, b, c) with
+    a u + b v + c the signed distance to the line in pixels, and ``side_corner[by, bx]`` = the
+    corners (row-major over the corner grid) whose hits stand for the positive and the negative
+    side, -1 for a side without corners. Returns how many rays."""
+    nby, nbx = flags.shape
+    nc = nbx + 1
+    n = 0
+    su = np.empty(4)
+    sv = np.empty(4)
+    ss = np.empty(4)
+    ci = np.empty(4, np.int64)
+    for by in range(nby):
+        for bx in range(nbx):
+            e = cand[by, bx]
+            if e < 0 or flags[by, bx] != 1:
+                continue
+            u0, v0 = float(bx * step), float(by * step)
+            if u0 >= width or v0 >= height:
+                continue
+            a, b = edges[e, 0], edges[e, 1]
+            xa, ya, za = cam[a, 0], cam[a, 1], cam[a, 2]
+            xb, yb, zb = cam[b, 0], cam[b, 1], cam[b, 2]
+            if za < z_near and zb < z_near:
+                continue
+            if za < z_near:
+                t = (z_near - za) / (zb - za)
+                xa, ya, za = xa + t * (xb - xa), ya + t * (yb - ya), z_near
+            elif zb < z_near:
+                t = (z_near - zb) / (za - zb)
+                xb, yb, zb = xb + t * (xa - xb), yb + t * (ya - yb), z_near
+            ua, va = fx * xa / za + cx, fy * ya / za + cy
+            ub, vb = fx * xb / zb + cx, fy * yb / zb + cy
+            length = np.hypot(ub - ua, vb - va)
+            if not length > 1e-9:
+                continue
+            ex, ey = (ub - ua) / length, (vb - va) / length
+            la, lb = -ey, ex  # the line's unit normal
+            lc = -(la * ua + lb * va)
+            # corners counter-clockwise around the block: (u0, v0), (u1, v0), (u1, v1), (u0, v1)
+            su[0], sv[0], ci[0] = u0, v0, by * nc + bx
+            su[1], sv[1], ci[1] = u0 + step, v0, by * nc + bx + 1
+            su[2], sv[2], ci[2] = u0 + step, v0 + step, (by + 1) * nc + bx + 1
+            su[3], sv[3], ci[3] = u0, v0 + step, (by + 1) * nc + bx
+            t_lo, t_hi = np.inf, -np.inf
+            ok = True
+            pos = neg = -1
+            p_pos = p_neg = -1
+            for k in range(4):
+                t = ex * (su[k] - ua) + ey * (sv[k] - va)
+                t_lo, t_hi = min(t_lo, t), max(t_hi, t)
+                ss[k] = la * su[k] + lb * sv[k] + lc
+                if abs(ss[k]) <= band:
+                    ok = False
+                j = ci[k]
+                p = tri_patch[offsets[c_gid[j]] + c_prim[j]]
+                if ss[k] > 0:
+                    if p_pos == -1:
+                        p_pos, pos = p, j
+                    elif p != p_pos:
+                        ok = False
+                else:
+                    if p_neg == -1:
+                        p_neg, neg = p, j
+                    elif p != p_neg:
+                        ok = False
+            if not ok or t_lo < 1.0 or t_hi > length - 1.0:
+                continue
+            start = n
+            for side in range(2):  # where the band's borders s = +band, -band cross the block's border
+                if (pos if side == 0 else neg) == -1:
+                    continue  # no corner on this side: its pixels are cast
+                target = band if side == 0 else -band
+                for k in range(4):
+                    k2 = (k + 1) % 4
+                    da, db = ss[k] - target, ss[k2] - target
+                    if (da > 0) != (db > 0):
+                        lam = da / (da - db)
+                        pu = su[k] + lam * (su[k2] - su[k])
+                        pv = sv[k] + lam * (sv[k2] - sv[k])
+                        dx, dy = (pu - cx) / fx, (pv - cy) / fy
+                        for c in range(3):
+                            rays[n, c] = origin[c]
+                            rays[n, 3 + c] = R[c, 0] * dx + R[c, 1] * dy + R[c, 2]
+                        owner[n] = (by * nbx + bx) * 2 + side
+                        n += 1
+            if (n - start) % 2:  # a border through a corner (cannot happen: corners are off the band)
+                n = start
+                continue
+            flags[by, bx] = 3
+            line[by, bx, 0], line[by, bx, 1], line[by, bx, 2] = la, lb, lc
+            side_corner[by, bx, 0], side_corner[by, bx, 1] = pos, neg
+    return n
+
 
 @numba.njit(cache=True, nogil=True)
-def gather(flags, step, width, height, d_cam, R, origin, idx, rays, tl_pix, tl_corner):  # pragma: no cover
+def confirm_splits(flags, side_corner, owner, r_gid, r_prim, c_gid, c_prim, offsets, tri_patch,
+                   invalid_id):  # pragma: no cover (compiled)
+    """A split block whose band-border rays (:func:`plan_splits`) do not all hit their side's
+    patch goes back to flag 1 (every pixel cast)."""
+    nbx = flags.shape[1]
+    for k in range(owner.shape[0]):
+        blk, side = owner[k] // 2, owner[k] % 2
+        by, bx = blk // nbx, blk % nbx
+        if flags[by, bx] != 3:
+            continue
+        j = side_corner[by, bx, side]
+        g = r_gid[k]
+        if g == invalid_id or tri_patch[offsets[g] + r_prim[k]] != tri_patch[offsets[c_gid[j]] + c_prim[j]]:
+            flags[by, bx] = 1
+
+
+@numba.njit(cache=True, nogil=True)
+def gather(flags, step, width, height, d_cam, R, origin, line, band, side_corner, idx, rays, tl_pix,
+           tl_corner):  # pragma: no cover (compiled)
     """Rays (origin, direction in ``map``) of every pixel of the flagged blocks but their top-left
-    one, whose corner ray was cast already (unless ``step`` is 1: no corners); ``idx[k]`` = the
-    pixel of ray ``k``, ``tl_pix[j]`` = a top-left pixel, ``tl_corner[j]`` = its corner (row-major,
-    ``nbx + 1`` per row). Returns how many rays and how many top-left pixels."""
+    one, whose corner ray was cast already (unless ``step`` is 1: no corners), and of the pixels
+    of split blocks (flag 3, :func:`plan_splits`) within ``band`` pixels of their ``line`` or on
+    a side without corners;
+    ``idx[k]`` = the pixel of ray ``k``, ``tl_pix[j]`` = a top-left pixel, ``tl_corner[j]`` = its
+    corner (row-major, ``nbx + 1`` per row). Returns how many rays and how many top-left pixels."""
     nby, nbx = flags.shape
     n = n_tl = 0
     for by in range(nby):
         for bx in range(nbx):
-            if flags[by, bx] == 0:
+            f = flags[by, bx]
+            if f == 0:
                 continue
             if step > 1 and by * step < height and bx * step < width:
                 tl_pix[n_tl] = by * step * width + bx * step
@@ -404,6 +625,10 @@ def gather(flags, step, width, height, d_cam, R, origin, idx, rays, tl_pix, tl_c
                 for u in range(bx * step, min((bx + 1) * step, width)):
                     if step > 1 and u == bx * step and v == by * step:
                         continue
+                    if f == 3:
+                        sd = line[by, bx, 0] * u + line[by, bx, 1] * v + line[by, bx, 2]
+                        if abs(sd) > band and side_corner[by, bx, 0 if sd > 0 else 1] >= 0:
+                            continue  # shaded from its side's patch
                     i = v * width + u
                     idx[n] = i
                     x, y, z = d_cam[i, 0], d_cam[i, 1], d_cam[i, 2]
@@ -418,8 +643,8 @@ def gather(flags, step, width, height, d_cam, R, origin, idx, rays, tl_pix, tl_c
 def shade_blocks(flags, step, width, height, c_gid, c_prim, c_t, c_uv, c_normal, tri_patch, invalid_id, d_cam, R32,
                  inv_len, R, origin, fx, fy, cx, cy, tri_v, tl_pix, tl_corner, idx, f_t, f_gid, f_prim, f_uv, f_normal,
                  offsets, tri_color, tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h, geom_instance, class_lut,
-                 background, ambient, sun_w, sun, headlight, tint, color_out, depth_out, cos_out, inst_out,
-                 cls_out):  # pragma: no cover (compiled)
+                 background, ambient, sun_w, sun, headlight, tint, line, band, side_corner, color_out, depth_out,
+                 cos_out, inst_out, cls_out):  # pragma: no cover (compiled)
     """Colour, z depth, incidence cosine and masks of every pixel.
 
     Pixels of flagged blocks take their hit from open3d's ``cast_rays`` (row ``k`` of ``f_*``
@@ -565,6 +790,79 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_t, c_uv, c_normal,
                            plane, inv_len[i0:i0 + n], depth_out[i0:i0 + n], cos_out[i0:i0 + n], color_out[i0:i0 + n],
                            inst_out[i0:i0 + n], cls_out[i0:i0 + n])
                 bx = e
+    for by in range(nby):  # split blocks (flag 3): each side of the band from its patch, in closed form
+        for bx in range(nbx):
+            if flags[by, bx] == 3:
+                _shade_split(by, bx, step, width, height, line, band, side_corner, c_gid, c_prim, c_normal, tri_v,
+                             origin, d0, du, dv, sun, coef[0], inv_len, offsets, tri_color, tri_uv, tri_tex, tex_data,
+                             tex_off, tex_w, tex_h, geom_instance, class_lut, ambient, sun_w, headlight, tint,
+                             color_out, depth_out, cos_out, inst_out, cls_out)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _shade_split(by, bx, step, width, height, line, band, side_corner, c_gid, c_prim, c_normal, tri_v, origin, d0,
+                 du, dv, sun, cf, inv_len, offsets, tri_color, tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h,
+                 geom_instance, class_lut, ambient, sun_w, headlight, tint, color_out, depth_out, cos_out, inst_out,
+                 cls_out):  # pragma: no cover (compiled)
+    """The pixels of split block (by, bx) off its band on a side with corners, but its top-left
+    one: the plane and texture mapping of the triangle hit by that side's corner, as
+    :func:`_shade_run` does it."""
+    la, lb, lc = line[by, bx, 0], line[by, bx, 1], line[by, bx, 2]
+    for side in range(2):
+        j0 = side_corner[by, bx, side]
+        if j0 < 0:
+            continue  # no corner on this side: cast
+        g = c_gid[j0]
+        tri = offsets[g] + c_prim[j0]
+        _plane_terms(tri, j0, tri_v, origin, c_normal, d0, du, dv, sun, cf)
+        lit = ambient + sun_w * cf[13]
+        r0, g0, b0 = tri_color[tri, 0] * tint[0], tri_color[tri, 1] * tint[1], tri_color[tri, 2] * tint[2]
+        tex = tri_tex[tri]
+        ins = geom_instance[g]
+        cls = class_lut[ins]
+        t = max(tex, 0)
+        u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
+        u1, u2 = tri_uv[tri, 1, 0] - u0, tri_uv[tri, 2, 0] - u0
+        v1, v2 = tri_uv[tri, 1, 1] - v0, tri_uv[tri, 2, 1] - v0
+        w, h, t_off = tex_w[t], tex_h[t], tex_off[t]
+        for v in range(by * step, min((by + 1) * step, height)):
+            det_v0 = cf[0] + v * cf[2]
+            bu_v0 = cf[3] + v * cf[5]
+            bv_v0 = cf[6] + v * cf[8]
+            nd_v0 = cf[9] + v * cf[11]
+            for u in range(bx * step, min((bx + 1) * step, width)):
+                if u == bx * step and v == by * step:
+                    continue  # the top-left pixel: its corner's hit
+                sd = la * u + lb * v + lc
+                if abs(sd) <= band or (sd > 0) != (side == 0):
+                    continue
+                i = v * width + u
+                fu = float(u)
+                inv_det = 1.0 / (det_v0 + fu * cf[1])
+                depth_out[i] = cf[12] * inv_det
+                cos_i = abs(nd_v0 + fu * cf[10]) * inv_len[i]
+                cos_out[i] = cos_i
+                light = lit + headlight * cos_i
+                if tex >= 0:
+                    b1 = (bu_v0 + fu * cf[4]) * inv_det
+                    b2 = (bv_v0 + fu * cf[7]) * inv_det
+                    tu = u0 + u1 * b1 + u2 * b2
+                    tv = v0 + v1 * b1 + v2 * b2
+                    tu -= np.floor(tu)
+                    tv -= np.floor(tv)
+                    texel = t_off + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
+                    x0 = r0 * light * _UNIT[tex_data[texel]] * 255.0 + 0.5
+                    x1 = g0 * light * _UNIT[tex_data[texel + 1]] * 255.0 + 0.5
+                    x2 = b0 * light * _UNIT[tex_data[texel + 2]] * 255.0 + 0.5
+                else:
+                    x0 = r0 * light * 255.0 + 0.5
+                    x1 = g0 * light * 255.0 + 0.5
+                    x2 = b0 * light * 255.0 + 0.5
+                color_out[i, 0] = np.int32(min(max(x0, 0.0), 255.0))
+                color_out[i, 1] = np.int32(min(max(x1, 0.0), 255.0))
+                color_out[i, 2] = np.int32(min(max(x2, 0.0), 255.0))
+                inst_out[i] = ins
+                cls_out[i] = cls
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

@@ -38,6 +38,10 @@ _Z_NEAR_M = 1e-4
 #: the block test starts on blocks 2**_COARSE_LEVELS times ``block_px`` and splits the flagged ones
 _COARSE_LEVELS = 2
 
+#: pixels of a block split by one edge (``sim.kernels.plan_splits``) this close to the edge's
+#: image (pixels) get a ray of their own; float rounding of the rays is far below it
+_SPLIT_BAND_PX = 0.02
+
 
 @dataclass(frozen=True, slots=True)
 class Lighting:
@@ -158,6 +162,7 @@ class Renderer:
         self._scratch: dict[str, NDArray[Any]] = {}  # per-frame work arrays, kept (fresh pages cost faults)
         self._lock = threading.Lock()  # the work arrays are shared by the renders of this renderer
         self.last_cast_fraction = 1.0  # rays cast / pixels in the last render
+        self.last_split_blocks = 0  # blocks of the last render shaded from two sides of one edge
         self.triangle_count = int(self._offsets[-1])
 
     @classmethod
@@ -187,8 +192,10 @@ class Renderer:
         Corner rays are cast on blocks ``2**_COARSE_LEVELS`` times larger first; only the
         blocks flagged there are split (their new corners cast) and tested again, down to
         ``block_px``. Blocks inside a kept coarse block are kept, with its corner's hit.
-        Returns flags (nby, nbx), the corners' geometry ids, primitive ids, t, barycentrics and
-        normals (row-major over the (nby + 1) x (nbx + 1) corners) and the number of rays cast.
+        At the finest level, blocks that one edge splits between two patches get flag 3 (see
+        :func:`sim.kernels.plan_splits`). Returns flags (nby, nbx), the corners' geometry ids,
+        primitive ids, t, barycentrics and normals (row-major over the (nby + 1) x (nbx + 1)
+        corners), the split blocks' lines and side corners, and the number of rays cast.
         """
         o3d = self._o3d
         kern = kernels()
@@ -220,6 +227,8 @@ class Renderer:
         kern.project_vertices(self._verts, self._geom_verts, self._geom_box, R, origin, fx, fy, cx, cy, -r,
                               nbx * s + r, -r, nby * s + r, _Z_NEAR_M, cam, code, seen)
         parent = np.zeros((0, 0), np.uint8)
+        no_cand = np.zeros((0, 0), np.int64)
+        cand = self._work("cand", (nby, nbx), np.int64)
         n_cast = 0
         for level in range(_COARSE_LEVELS, -1, -1):
             q = 1 << level
@@ -234,11 +243,25 @@ class Renderer:
                 n_cast += m
             kern.block_flags(gid, prim, t_hit, q, q_top // q, flags.shape[1], flags.shape[0], invalid, cam, code,
                              self._edges, self._geom_edges, seen, self._offsets, self._tri_patch, fx, fy, cx, cy,
-                             float(q * s), _Z_NEAR_M, flags)
+                             float(q * s), _Z_NEAR_M, flags, cand if q == 1 else no_cand, self._tri_v, R, origin)
             if q > 1:
                 kern.spread_kept(flags, q, gid, prim, normal)
             parent = flags
-        return (flags, gid.ravel(), prim.ravel(), t_hit.ravel(), uv.reshape(-1, 2), normal.reshape(-1, 3), n_cast)
+        c_gid, c_prim = gid.ravel(), prim.ravel()
+        line = self._work("split_line", (nby, nbx, 3), np.float64)
+        side_corner = self._work("split_corner", (nby, nbx, 2), np.int64)
+        owner = self._work("split_owner", (4 * nby * nbx,), np.int64)
+        split_rays = self._work("split_rays", (4 * nby * nbx, 6), np.float32)
+        m = kern.plan_splits(flags, cand, self._edges, cam, c_gid, c_prim, self._offsets, self._tri_patch, fx, fy, cx,
+                             cy, s, _Z_NEAR_M, _SPLIT_BAND_PX, k.width, k.height, R, origin, line, side_corner,
+                             split_rays, owner)
+        if m:
+            res = self._scene.cast_rays(o3d.core.Tensor.from_numpy(split_rays[:m]), nthreads=self._nthreads)
+            kern.confirm_splits(flags, side_corner, owner[:m], res["geometry_ids"].numpy(),
+                                res["primitive_ids"].numpy(), c_gid, c_prim, self._offsets, self._tri_patch, invalid)
+            n_cast += m
+        return (flags, c_gid, c_prim, t_hit.ravel(), uv.reshape(-1, 2), normal.reshape(-1, 3), line, side_corner,
+                n_cast)
 
     def render(self, T_map_camera: NDArray[np.float64], intrinsics: CameraIntrinsics,
                lighting: Lighting = Lighting()) -> RenderResult:
@@ -288,15 +311,18 @@ class Renderer:
             c_t = np.zeros(0, np.float32)
             c_uv = np.zeros((0, 2), np.float32)
             c_normal = np.zeros((0, 3), np.float32)
+            line = np.zeros((nby, nbx, 3))
+            side_corner = np.zeros((nby, nbx, 2), np.int64)
         else:
-            flags, c_gid, c_prim, c_t, c_uv, c_normal, nc = self._corners_coarse_to_fine(k, R, origin, invalid, d_cam,
-                                                                                         R32, o32)
+            flags, c_gid, c_prim, c_t, c_uv, c_normal, line, side_corner, nc = self._corners_coarse_to_fine(
+                k, R, origin, invalid, d_cam, R32, o32)
             nby, nbx = flags.shape
         idx = self._work("idx", (n,), np.int64)
         rays = self._work("rays", (n, 6), np.float32)
         tl_pix = self._work("tl_pix", (len(flags.ravel()),), np.int64)
         tl_corner = self._work("tl_corner", (len(flags.ravel()),), np.int64)
-        m, n_tl = kern.gather(flags, s, w, h, d_cam, R32, o32, idx, rays, tl_pix, tl_corner)
+        m, n_tl = kern.gather(flags, s, w, h, d_cam, R32, o32, line, _SPLIT_BAND_PX, side_corner, idx, rays, tl_pix,
+                              tl_corner)
         if m:
             fres = self._scene.cast_rays(o3d.core.Tensor.from_numpy(rays[:m]), nthreads=self._nthreads)
             cast = (fres["t_hit"].numpy(), fres["geometry_ids"].numpy(), fres["primitive_ids"].numpy(),
@@ -305,9 +331,10 @@ class Renderer:
             cast = (np.zeros(0, np.float32), np.zeros(0, np.uint32), np.zeros(0, np.uint32),
                     np.zeros((0, 2), np.float32), np.zeros((0, 3), np.float32))
         self.last_cast_fraction = (m + nc) / n
+        self.last_split_blocks = int(np.count_nonzero(flags == 3))
         kern.shade_blocks(flags, s, w, h, c_gid, c_prim, c_t, c_uv, c_normal, self._tri_patch, invalid, d_cam, R32,
                           inv_len, R, origin, fx, fy, cx, cy, self._tri_v, tl_pix[:n_tl], tl_corner[:n_tl], idx[:m],
-                          *cast, *material, *outputs)
+                          *cast, *material, line, _SPLIT_BAND_PX, side_corner, *outputs)
 
 
 def edges_and_patches(tris: NDArray[np.int64], tri_v: NDArray[np.float64], tri_uv: NDArray[np.float32],

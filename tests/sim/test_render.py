@@ -81,10 +81,34 @@ def test_the_apartment_renders_the_same_with_blocks(apartment: World) -> None:
     fast = Renderer.from_world(apartment)
     poses = [apartment.spawn_pose, *[Pose2D(o.center_m[0] - 1.2, o.center_m[1] + 0.3, 0.2)
                                      for o in apartment.objects[::8]]]
+    split = 0
     for pose in poses:
         T = se3_from_pose2d(pose) @ cam.T_base_camera()
         assert_same_image(full.render(T, cam.intrinsics()), fast.render(T, cam.intrinsics()))
         assert fast.last_cast_fraction < 0.7
+        split += fast.last_split_blocks
+    assert split > 100  # blocks that one edge crosses are shaded from its two sides, not cast
+
+
+def test_interpenetrating_tilted_boxes_render_the_same_with_blocks() -> None:
+    """Boxes at random sizes and tilts that cut into each other and the floor: where two of them
+    meet there is a visible boundary with no mesh edge, next to edges that split blocks."""
+    rng = np.random.default_rng(3)
+    parts = [PartSpec(name="floor", box=(8, 8, 0.02), pose=(3, 0, -0.01, 0, 0, 0), color=(120, 140, 90)),
+             PartSpec(name="wall", box=(0.1, 8, 3), pose=(6.0, 0, 1.5, 0, 0, 0), color=(200, 190, 170))]
+    for k in range(30):
+        size = rng.uniform(0.05, 1.2, 3)
+        pose = (rng.uniform(1.2, 6.0), rng.uniform(-2.5, 2.5), rng.uniform(0.0, 1.5), *rng.uniform(-0.6, 0.6, 3))
+        parts.append(PartSpec(name=f"box{k}", box=tuple(size), pose=pose,
+                              color=tuple(int(c) for c in rng.integers(30, 250, 3))))
+    world = World.from_spec(WorldSpec(name="tilted", spawn=SpawnSpec(pose=(0, 0, 0)), static=parts))
+    full, fast = Renderer.from_world(world, block_px=1), Renderer.from_world(world)
+    split = 0
+    for yaw in (-0.4, 0.0, 0.35):
+        T = se3_from_pose2d(Pose2D(0.0, 0.0, yaw)) @ CAM.T_base_camera()
+        assert_same_image(full.render(T, CAM.intrinsics()), fast.render(T, CAM.intrinsics()))
+        split += fast.last_split_blocks
+    assert split > 100
 
 
 def test_any_image_size_and_a_camera_inside_geometry(box_room: World) -> None:
