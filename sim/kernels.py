@@ -946,47 +946,47 @@ def _plane_terms(tri, i0, tri_v, origin, c_normal, d0, du, dv, sun, out):  # pra
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def add_grain(color, seed, start, thresholds, k_min, out):  # pragma: no cover (compiled)
+def add_grain(color, seed, lut, k_min, out):  # pragma: no cover (compiled)
     """Sensor noise, one draw per pixel (luminance): ``out = clip(color + k)`` with the integer
-    ``k`` that rounding ``sigma * N(0, 1)`` gives, drawn directly from its distribution (see
-    :func:`grain_table`): the top 32 bits of the hash of (seed, pixel) are a uniform ``x``;
-    ``k = k_min + j`` for the first ``j`` with ``x < thresholds[j]``, the search started at
-    ``start[x >> 20]``."""
+    ``k`` that rounding ``sigma * N(0, 1)`` gives, drawn directly from its distribution at 16-bit
+    resolution (see :func:`grain_table`): ``k = k_min + lut[x]`` for a 16-bit uniform ``x``.
+    One 64-bit hash of (seed, pixel group) gives the uniforms of four pixels of a row."""
     h, w = color.shape[0], color.shape[1]
     s = np.uint64(seed)
     src = color.reshape(h, w * 3)
     dst = out.reshape(h, w * 3)
-    xs = np.empty(w, np.uint32)  # a row's uniforms: hashed in a loop of their own (vectorised)
-    kk = np.empty(w, np.int32)
+    nq = (w + 3) // 4
+    hs = np.empty(nq, np.uint64)  # a row's hashes: in a loop of their own (vectorised)
+    kk = np.empty(nq * 4, np.int32)
     k = np.empty(w * 3, np.int32)  # a row's offsets, per channel: the add below runs without branches
     for r in range(h):
+        for q in range(nq):
+            hs[q] = _mix64(s + np.uint64(r * nq + q) * _GOLDEN)
+        for q in range(nq):
+            x = hs[q]
+            kk[4 * q] = lut[np.int64(x & np.uint64(0xFFFF))]
+            kk[4 * q + 1] = lut[np.int64((x >> np.uint64(16)) & np.uint64(0xFFFF))]
+            kk[4 * q + 2] = lut[np.int64((x >> np.uint64(32)) & np.uint64(0xFFFF))]
+            kk[4 * q + 3] = lut[np.int64(x >> np.uint64(48))]
         for c in range(w):
-            xs[c] = np.uint32(_mix64(s + np.uint64(r * w + c) * _GOLDEN) >> np.uint64(32))
-        for c in range(w):
-            x = xs[c]
-            j = start[x >> np.uint32(20)]
-            while x >= thresholds[j]:
-                j += 1
-            kk[c] = j + k_min
-        for c in range(w):
-            k[3 * c] = k[3 * c + 1] = k[3 * c + 2] = kk[c]
+            k[3 * c] = k[3 * c + 1] = k[3 * c + 2] = kk[c] + k_min
         for m in range(w * 3):
             dst[r, m] = np.uint8(min(max(np.int32(src[r, m]) + k[m], 0), 255))
 
 
-def grain_table(sigma: float) -> tuple[np.ndarray, np.ndarray, int]:
+def grain_table(sigma: float) -> tuple[np.ndarray, int]:
     """The distribution of the colour grain ``k = floor(sigma * N(0, 1) + 0.5)`` (what adding
-    ``sigma * N`` to an 8-bit value and rounding gives) as 32-bit thresholds:
-    P(k <= k_min + j) = thresholds[j] / 2**32, the last one 2**32 (held in uint64), and the
-    first j to look at for each of the 4096 buckets of the top 12 bits (:func:`add_grain`)."""
+    ``sigma * N`` to an 8-bit value and rounding gives) at 16-bit resolution: ``lut[x] = j`` for
+    the uniform ``x`` in [0, 65536) such that k = ``k_min`` + j has P(k <= k_min + j) the nearest
+    multiple of 2**-16 above x (:func:`add_grain`). Probabilities are exact to 2**-17; values
+    rarer than that (beyond about 4.4 sigma) are not drawn, nor offsets beyond +-127."""
     import math
 
-    k_max = int(math.ceil(7.0 * sigma + 1.0))  # P(|N| > 7) = 2.6e-12: below the 2**-32 resolution
+    k_max = min(int(math.ceil(5.0 * sigma + 1.0)), 127)
     ks = np.arange(-k_max, k_max + 1)
     cdf = np.array([0.5 * math.erfc(-(k + 0.5) / (sigma * math.sqrt(2.0))) for k in ks])
-    thresholds = np.minimum(np.round(cdf * 2.0**32), 2.0**32).astype(np.uint64)
-    thresholds[-1] = np.uint64(2**32)
-    bucket_lo = np.arange(4096, dtype=np.uint64) << np.uint64(20)
-    start = np.searchsorted(thresholds, bucket_lo, side="right").astype(np.int64)
-    return start, thresholds, -k_max
+    thresholds = np.round(cdf * 65536.0).astype(np.int64)
+    thresholds[-1] = 65536
+    lut = np.searchsorted(thresholds, np.arange(65536), side="right").astype(np.uint8)  # k_max <= 127
+    return lut, -k_max
 

@@ -40,12 +40,12 @@ def depth_noise_kernel() -> Any:
 def grain_kernel() -> Any:
     """The colour-noise kernel (see :meth:`sim.robot.SimRobot.rgbd`):
     ``f(color, seed, sigma, out)`` writes ``clip(color + round(sigma * N(0, 1)))`` into ``out``,
-    one draw per pixel (luminance) hashed from (seed, pixel)."""
+    one draw per pixel (luminance) hashed from (seed, pixel), at 16-bit resolution."""
     kern = _kernels()
 
     def add_grain(color: Any, seed: Any, sigma: Any, out: Any) -> None:
-        start, thresholds, k_min = _grain_table(float(sigma))
-        kern.add_grain(color, seed, start, thresholds, k_min, out)
+        lut, k_min = _grain_table(float(sigma))
+        kern.add_grain(color, seed, lut, k_min, out)
 
     return add_grain
 
