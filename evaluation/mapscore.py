@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["MapScore", "EntryMatch", "score_table", "sweep_min_observations", "seen_objects", "plot_score",
-           "TRUE_RADIUS_M"]
+           "TRUE_RADIUS_M", "perceived_frames"]
 
 #: an entry within this planar distance of an object of its label is true
 TRUE_RADIUS_M = 0.5
@@ -128,6 +128,11 @@ def sweep_min_observations(world: Any, entries: Iterable[Any], *, seen: set[int]
 
 def _perceived_poses(log_path: str | Path) -> list[Any]:
     """The localised robot pose at each frame perception processed in a run's log."""
+    return [pose for _, pose in perceived_frames(log_path)]
+
+
+def perceived_frames(log_path: str | Path) -> list[tuple[int, Any]]:
+    """``(stamp_ns, localised Pose2D)`` of each frame perception processed in a run's log."""
     from orchestrator.replay import LogReader
     from semnav.errors import ConfigError
     from semnav.geometry import Pose2D
@@ -147,7 +152,7 @@ def _perceived_poses(log_path: str | Path) -> list[Any]:
                           "(is it the log of a mapping tour?)")
     stamps = np.array([t for t, _ in poses])
     picked = np.clip(np.searchsorted(stamps, frames), 0, len(poses) - 1)
-    return [poses[int(i)][1] for i in picked]
+    return [(t, poses[int(i)][1]) for t, i in zip(frames, picked, strict=True)]
 
 
 def seen_objects(world: Any, log_path: str | Path, *, max_views: int = 600, min_visible_px: int = MIN_VISIBLE_PX,

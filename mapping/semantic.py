@@ -1,10 +1,12 @@
 """The semantic object table D (paper §III-D): labelled object positions in ``map``.
 
 Every observation (label, position in ``map``, confidence) from perception is associated
-with the nearest existing entry of the same label within ``associate_radius_m``, or
+with the nearest existing entry of the same label within ``associate_radius_m`` (for a
+large object, half its extent: the centroid of its visible part moves with the view), or
 starts a new entry. An entry keeps a confidence-weighted running mean of its position,
 its observation count, a confidence and when it was last seen. Entries of one label that
-drift within ``merge_radius_m`` of each other are merged. An entry that is in view and
+drift within ``merge_radius_m`` (grown likewise for large objects) of each other are merged. An entry that should be clearly visible
+(its whole extent in the image, spanning at least ``min_view_px`` pixels) and
 not hidden behind something nearer (checked against the depth image) but is not
 detected ``forget_after_misses`` times in a row (and at least half as many times as it was
 seen) is forgotten: repeated views contradict it.
@@ -46,6 +48,13 @@ class SemanticMapParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     associate_radius_m: float = Field(0.6, gt=0, description="same-label observation joins an entry this near")
+    associate_extent_frac: float = Field(
+        0.5,
+        ge=0,
+        description="a large object's radius grows to this fraction of its extent (its surface centroid moves "
+        "with the view by up to half its size)",
+    )
+    max_associate_radius_m: float = Field(1.5, gt=0, description="the extent-scaled radius stops here")
     merge_radius_m: float = Field(0.35, gt=0, description="same-label entries this near are merged")
     min_confidence: float = Field(0.3, ge=0, le=1, description="observations below this are ignored")
     min_observations: int = Field(
@@ -58,6 +67,13 @@ class SemanticMapParams(BaseModel):
         20, ge=0, description="an entry must project this far inside the image to count as in view"
     )
     max_view_range_m: float = Field(4.0, gt=0, description="entries farther than this are not checked for misses")
+    min_view_px: float = Field(
+        50.0,
+        ge=0,
+        description="an entry counts a miss only where its extent spans at least this many pixels "
+        "and its whole extent lies in the image (it should be clearly visible)",
+    )
+    default_extent_m: float = Field(0.3, gt=0, description="extent assumed for entries observed without one")
     occlusion_margin_m: float = Field(
         0.25, ge=0, description="depth this much nearer than the entry means it is hidden"
     )
@@ -241,7 +257,7 @@ class SemanticMap:
         matched: set[int] = set()
         # Strongest observations first; each entry takes at most one observation per frame
         for o in sorted(obs, key=lambda o: -o.confidence):
-            e = self._nearest(o.label, o.p_map, exclude=matched)
+            e = self._nearest(o.label, o.p_map, exclude=matched, extent_m=o.extent_m)
             if e is None:
                 e = _Entry(self._next_id, o.label, o.p_map.copy(), 0.0, 0, 0.0, stamp_ns, stamp_ns)
                 self._entries[e.id] = e
@@ -278,13 +294,30 @@ class SemanticMap:
             out.append(MapObservation(o.label, float(o.confidence), p, float(getattr(o, "extent_m", 0.0))))
         return out
 
-    def _nearest(self, label: str, p: NDArray[np.float64], exclude: set[int]) -> _Entry | None:
-        best, best_d = None, self.params.associate_radius_m
+    def association_radius_m(self, extent_m: float) -> float:
+        """How near a same-label observation must be to join an entry of this extent.
+
+        ``associate_radius_m``, or for a large object ``associate_extent_frac`` of its extent
+        (at most ``max_associate_radius_m``): the centroid of a bed's or a table's visible
+        part moves with the view by up to half the object's size.
+        """
+        p = self.params
+        scaled = min(p.associate_extent_frac * max(extent_m, 0.0), p.max_associate_radius_m)
+        return max(p.associate_radius_m, scaled)
+
+    def merge_radius_m(self, extent_m: float) -> float:
+        """Same-label entries this near are one object: ``merge_radius_m``, grown for large
+        objects in proportion to :meth:`association_radius_m`."""
+        p = self.params
+        return p.merge_radius_m * self.association_radius_m(extent_m) / p.associate_radius_m
+
+    def _nearest(self, label: str, p: NDArray[np.float64], exclude: set[int], extent_m: float = 0.0) -> _Entry | None:
+        best, best_d = None, math.inf
         for e in self._entries.values():
             if e.label != label or e.id in exclude:
                 continue
             d = float(np.linalg.norm(e.position[:2] - p[:2]))
-            if d <= best_d:
+            if d <= self.association_radius_m(max(e.extent_m, extent_m)) and d < best_d:
                 best, best_d = e, d
         return best
 
@@ -306,7 +339,12 @@ class SemanticMap:
                 continue
             u = pc[0] * K.fx / pc[2] + K.cx
             v = pc[1] * K.fy / pc[2] + K.cy
-            if not (m <= u < W - m and m <= v < H - m):
+            # clearly visible: large enough for the detector, and the whole extent in the image
+            half_u = 0.5 * (e.extent_m or self.params.default_extent_m) * K.fx / pc[2]
+            half_v = 0.5 * (e.extent_m or self.params.default_extent_m) * K.fy / pc[2]
+            if 2.0 * min(half_u, half_v) < self.params.min_view_px:
+                continue
+            if not (m + half_u <= u < W - m - half_u and m + half_v <= v < H - m - half_v):
                 continue
             iu, iv = int(u), int(v)
             win = depth[max(iv - 3, 0) : iv + 4, max(iu - 3, 0) : iu + 4]
@@ -339,9 +377,8 @@ class SemanticMap:
             ents = sorted(self._entries.values(), key=lambda e: (-e.n, e.id))
             for a_i, a in enumerate(ents):
                 for b in ents[a_i + 1 :]:
-                    if (
-                        a.label == b.label
-                        and np.linalg.norm(a.position[:2] - b.position[:2]) <= self.params.merge_radius_m
+                    if a.label == b.label and np.linalg.norm(a.position[:2] - b.position[:2]) <= self.merge_radius_m(
+                        max(a.extent_m, b.extent_m)
                     ):
                         a.position = (a.position * a.weight + b.position * b.weight) / (a.weight + b.weight)
                         a.weight += b.weight

@@ -180,3 +180,58 @@ def test_an_often_seen_entry_needs_more_contradicting_views() -> None:
     assert d.entries("vase")[0].misses == 4  # 10 observations: kept until 5 misses
     d.update([], 30, T, wall, K)
     assert d.entries("vase", include_tentative=True) == []
+
+
+def _sized(label: str, x: float, y: float, extent_m: float, z: float = 0.5) -> MapObservation:
+    return MapObservation(label, 0.8, np.array([x, y, z]), extent_m)
+
+
+def test_a_large_object_whose_centroid_moves_with_the_view_stays_one_entry() -> None:
+    # a 2 m bed: the centroid of its visible part moves by up to ~0.8 m between views
+    d = SemanticMap(SemanticMapParams(min_observations=1))
+    for k, (x, y) in enumerate([(3.0, 0.0), (3.7, 0.3), (2.5, -0.3), (3.3, 0.6), (2.7, 0.4)]):
+        d.update([_sized("bed", x, y, 2.0)], k)
+    assert len(d.entries("bed")) == 1 and d.entries("bed")[0].n_observations == 5
+    assert d.association_radius_m(2.0) == pytest.approx(1.0)
+    assert d.association_radius_m(10.0) == pytest.approx(1.5)  # capped
+    # small objects keep the plain radius: two cups 0.7 m apart stay two entries
+    for k in range(3):
+        d.update([_sized("cup", 1.0, 0.0, 0.1), _sized("cup", 1.0, 0.7, 0.1)], 10 + k)
+    assert len(d.entries("cup")) == 2
+    # without extent scaling the bed falls apart into several entries
+    plain = SemanticMap(SemanticMapParams(min_observations=1, associate_extent_frac=0.0))
+    for k, (x, y) in enumerate([(3.0, 0.0), (3.7, 0.3), (2.5, -0.3), (3.3, 0.6), (2.7, 0.4)]):
+        plain.update([_sized("bed", x, y, 2.0)], k)
+    assert len(plain.entries("bed")) > 1
+
+
+def test_misses_count_only_where_the_entry_should_be_clearly_visible() -> None:
+    T = _camera_looking_along_x()
+    wall = np.full((480, 640), 3.9, np.float32)  # nothing in front of the wall: the entries are not there
+    d = SemanticMap(SemanticMapParams(forget_after_misses=2, min_observations=1))
+    for k in range(3):
+        d.update([_sized("sports ball", 3.5, 0.0, 0.2),    # 0.2 m at 3.5 m: ~35 px, too small to be found
+                  _sized("couch", 2.0, 0.0, 2.5),          # 2.5 m wide at 2 m: wider than the image
+                  _sized("vase", 2.0, 0.0, 0.3)], k)       # 0.3 m at 2 m: ~90 px, clearly visible
+    for k in range(3):
+        d.update([], 10 + k, T, wall, K)
+    assert sorted(e.label for e in d.entries()) == ["couch", "sports ball"]
+    assert all(e.misses == 0 for e in d.entries())
+    # the same small ball nearer (1.5 m: ~80 px) is contradicted and forgotten
+    near = SemanticMap(SemanticMapParams(forget_after_misses=2, min_observations=1))
+    for k in range(3):
+        near.update([_sized("sports ball", 1.5, 0.0, 0.2)], k)
+    for k in range(2):
+        near.update([], 10 + k, T, wall, K)
+    assert near.entries(include_tentative=True) == []
+
+
+def test_duplicates_of_a_large_object_merge_within_a_grown_radius() -> None:
+    d = SemanticMap(SemanticMapParams(min_observations=1))
+    assert d.merge_radius_m(0.2) == pytest.approx(0.35) and d.merge_radius_m(2.0) == pytest.approx(0.35 / 0.6)
+    # one observation per entry per frame: two views of a 2 m table in one frame start two entries
+    d.update([_sized("dining table", 1.0, 0.0, 2.0), _sized("dining table", 1.5, 0.0, 2.0)], 0)
+    assert len(d.entries("dining table")) == 1  # 0.5 m apart: merged (the plain 0.35 m would keep two)
+    small = SemanticMap(SemanticMapParams(min_observations=1))
+    small.update([_sized("cup", 1.0, 0.0, 0.1), _sized("cup", 1.5, 0.0, 0.1)], 0)
+    assert len(small.entries("cup")) == 2
