@@ -77,14 +77,20 @@ class WheelOdometry:
             self.scale_l, self.scale_r = (1.0 + self.noise.scale_sigma * self.rng.standard_normal(2)).tolist()
         else:
             self.scale_l = self.scale_r = 1.0
+        self._normals: list[float] = []  # drawn 256 at a time: the same sequence as two per step
+        self._next = 0
 
     def step(self, d_left_m: float, d_right_m: float) -> tuple[float, float]:
         """Add the true travel of each wheel during one physics step; returns the measured (ds, dyaw)."""
         if self.noise.enabled:
             s = self.noise.random_sigma_m_per_sqrt_m
-            e = self.rng.standard_normal(2)
-            d_left_m = d_left_m * self.scale_l + s * math.sqrt(abs(d_left_m)) * float(e[0])
-            d_right_m = d_right_m * self.scale_r + s * math.sqrt(abs(d_right_m)) * float(e[1])
+            k = self._next
+            if k >= len(self._normals):
+                self._normals, k = self.rng.standard_normal(256).tolist(), 0
+            e0, e1 = self._normals[k], self._normals[k + 1]
+            self._next = k + 2
+            d_left_m = d_left_m * self.scale_l + s * math.sqrt(abs(d_left_m)) * e0
+            d_right_m = d_right_m * self.scale_r + s * math.sqrt(abs(d_right_m)) * e1
         ds = (d_left_m + d_right_m) / 2
         dth = (d_right_m - d_left_m) / self.wheel_base_m
         self.pose = integrate_arc(self.pose, ds, dth, 1.0)

@@ -6,6 +6,7 @@ world through the :class:`robot.interface.Robot` methods alone.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,7 +43,7 @@ class GroundTruth:
     def _record(self, stamp_ns: int, pose: Pose2D) -> None:
         if self.trajectory:
             _, x, y, _ = self.trajectory[-1]
-            self.distance_m += float(np.hypot(pose.x_m - x, pose.y_m - y))
+            self.distance_m += math.hypot(pose.x_m - x, pose.y_m - y)
         self.trajectory.append((stamp_ns, pose.x_m, pose.y_m, pose.yaw_rad))
 
     @property

@@ -790,79 +790,90 @@ def shade_blocks(flags, step, width, height, c_gid, c_prim, c_t, c_uv, c_normal,
                            plane, inv_len[i0:i0 + n], depth_out[i0:i0 + n], cos_out[i0:i0 + n], color_out[i0:i0 + n],
                            inst_out[i0:i0 + n], cls_out[i0:i0 + n])
                 bx = e
-    for by in range(nby):  # split blocks (flag 3): each side of the band from its patch, in closed form
-        for bx in range(nbx):
-            if flags[by, bx] == 3:
-                _shade_split(by, bx, step, width, height, line, band, side_corner, c_gid, c_prim, c_normal, tri_v,
-                             origin, d0, du, dv, sun, coef[0], inv_len, offsets, tri_color, tri_uv, tri_tex, tex_data,
-                             tex_off, tex_w, tex_h, geom_instance, class_lut, ambient, sun_w, headlight, tint,
-                             color_out, depth_out, cos_out, inst_out, cls_out)
+    split_coef = np.empty((2, 20))
+    s_rgb, s_uv, s_tex, s_lit = np.empty((2, 3)), np.empty((2, 6)), np.zeros((2, 4), np.int64), np.empty(2)
+    s_ins, s_cls = np.zeros(2, np.int64), np.zeros(2, np.int64)
+    # split blocks (flag 3): each side of the band from its patch, in closed form
+    _shade_splits(flags, step, width, height, line, band, side_corner, c_gid, c_prim, c_normal, tri_v, origin, d0, du,
+                  dv, sun, split_coef, inv_len, offsets, tri_color, tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h,
+                  geom_instance, class_lut, ambient, sun_w, headlight, tint, s_rgb, s_uv, s_tex, s_lit, s_ins, s_cls,
+                  color_out, depth_out, cos_out, inst_out, cls_out)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _shade_split(by, bx, step, width, height, line, band, side_corner, c_gid, c_prim, c_normal, tri_v, origin, d0,
-                 du, dv, sun, cf, inv_len, offsets, tri_color, tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h,
-                 geom_instance, class_lut, ambient, sun_w, headlight, tint, color_out, depth_out, cos_out, inst_out,
-                 cls_out):  # pragma: no cover (compiled)
-    """The pixels of split block (by, bx) off its band on a side with corners, but its top-left
+def _shade_splits(flags, step, width, height, line, band, side_corner, c_gid, c_prim, c_normal, tri_v, origin, d0,
+                  du, dv, sun, cf, inv_len, offsets, tri_color, tri_uv, tri_tex, tex_data, tex_off, tex_w, tex_h,
+                  geom_instance, class_lut, ambient, sun_w, headlight, tint, rgb, tex_uv, tex_i, lit, ins, cls,
+                  color_out, depth_out, cos_out, inst_out, cls_out):  # pragma: no cover (compiled)
+    """The pixels of every split block (flag 3) off its band on a side with corners, but its top-left
     one: the plane and texture mapping of the triangle hit by that side's corner, as
-    :func:`_shade_run` does it."""
-    la, lb, lc = line[by, bx, 0], line[by, bx, 1], line[by, bx, 2]
-    for side in range(2):
-        j0 = side_corner[by, bx, side]
-        if j0 < 0:
-            continue  # no corner on this side: cast
-        g = c_gid[j0]
-        tri = offsets[g] + c_prim[j0]
-        _plane_terms(tri, j0, tri_v, origin, c_normal, d0, du, dv, sun, cf)
-        lit = ambient + sun_w * cf[13]
-        r0, g0, b0 = tri_color[tri, 0] * tint[0], tri_color[tri, 1] * tint[1], tri_color[tri, 2] * tint[2]
-        tex = tri_tex[tri]
-        ins = geom_instance[g]
-        cls = class_lut[ins]
-        t = max(tex, 0)
-        u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
-        u1, u2 = tri_uv[tri, 1, 0] - u0, tri_uv[tri, 2, 0] - u0
-        v1, v2 = tri_uv[tri, 1, 1] - v0, tri_uv[tri, 2, 1] - v0
-        w, h, t_off = tex_w[t], tex_h[t], tex_off[t]
-        for v in range(by * step, min((by + 1) * step, height)):
-            det_v0 = cf[0] + v * cf[2]
-            bu_v0 = cf[3] + v * cf[5]
-            bv_v0 = cf[6] + v * cf[8]
-            nd_v0 = cf[9] + v * cf[11]
-            for u in range(bx * step, min((bx + 1) * step, width)):
-                if u == bx * step and v == by * step:
-                    continue  # the top-left pixel: its corner's hit
-                sd = la * u + lb * v + lc
-                if abs(sd) <= band or (sd > 0) != (side == 0):
-                    continue
-                i = v * width + u
-                fu = float(u)
-                inv_det = 1.0 / (det_v0 + fu * cf[1])
-                depth_out[i] = cf[12] * inv_det
-                cos_i = abs(nd_v0 + fu * cf[10]) * inv_len[i]
-                cos_out[i] = cos_i
-                light = lit + headlight * cos_i
-                if tex >= 0:
-                    b1 = (bu_v0 + fu * cf[4]) * inv_det
-                    b2 = (bv_v0 + fu * cf[7]) * inv_det
-                    tu = u0 + u1 * b1 + u2 * b2
-                    tv = v0 + v1 * b1 + v2 * b2
-                    tu -= np.floor(tu)
-                    tv -= np.floor(tv)
-                    texel = t_off + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
-                    x0 = r0 * light * _UNIT[tex_data[texel]] * 255.0 + 0.5
-                    x1 = g0 * light * _UNIT[tex_data[texel + 1]] * 255.0 + 0.5
-                    x2 = b0 * light * _UNIT[tex_data[texel + 2]] * 255.0 + 0.5
-                else:
-                    x0 = r0 * light * 255.0 + 0.5
-                    x1 = g0 * light * 255.0 + 0.5
-                    x2 = b0 * light * 255.0 + 0.5
-                color_out[i, 0] = np.int32(min(max(x0, 0.0), 255.0))
-                color_out[i, 1] = np.int32(min(max(x1, 0.0), 255.0))
-                color_out[i, 2] = np.int32(min(max(x2, 0.0), 255.0))
-                inst_out[i] = ins
-                cls_out[i] = cls
+    :func:`_shade_run` does it. ``cf`` (2, 20), ``rgb`` (2, 3), ``tex_uv`` (2, 6), ``tex_i`` (2, 4:
+    texture or -1, width, height, offset), ``lit``, ``ins``, ``cls`` (2,): scratch, the two sides'
+    terms; a pixel picks its side's row by index (a branch on the side would be mispredicted
+    half the time)."""
+    nby, nbx = flags.shape
+    for by in range(nby):
+        for bx in range(nbx):
+            if flags[by, bx] != 3:
+                continue
+            la, lb, lc = line[by, bx, 0], line[by, bx, 1], line[by, bx, 2]
+            for side in range(2):
+                j0 = side_corner[by, bx, side]
+                if j0 < 0:
+                    continue  # no corner on this side: cast
+                g = c_gid[j0]
+                tri = offsets[g] + c_prim[j0]
+                _plane_terms(tri, j0, tri_v, origin, c_normal, d0, du, dv, sun, cf[side])
+                lit[side] = ambient + sun_w * cf[side, 13]
+                for c in range(3):
+                    rgb[side, c] = tri_color[tri, c] * tint[c]
+                tex = tri_tex[tri]
+                t = max(tex, 0)
+                u0, v0 = tri_uv[tri, 0, 0], tri_uv[tri, 0, 1]
+                tex_uv[side, 0], tex_uv[side, 1] = u0, v0
+                tex_uv[side, 2], tex_uv[side, 3] = tri_uv[tri, 1, 0] - u0, tri_uv[tri, 2, 0] - u0
+                tex_uv[side, 4], tex_uv[side, 5] = tri_uv[tri, 1, 1] - v0, tri_uv[tri, 2, 1] - v0
+                tex_i[side, 0], tex_i[side, 1], tex_i[side, 2], tex_i[side, 3] = tex, tex_w[t], tex_h[t], tex_off[t]
+                ins[side] = geom_instance[g]
+                cls[side] = class_lut[geom_instance[g]]
+            has_pos, has_neg = side_corner[by, bx, 0] >= 0, side_corner[by, bx, 1] >= 0
+            for v in range(by * step, min((by + 1) * step, height)):
+                for u in range(bx * step, min((bx + 1) * step, width)):
+                    sd = la * u + lb * v + lc
+                    side = 0 if sd > 0 else 1
+                    off = abs(sd) <= band or not (has_pos if side == 0 else has_neg)
+                    if off or (u == bx * step and v == by * step):
+                        continue  # cast (the band, a side without corners) or the top-left pixel (its corner)
+                    k = cf[side]
+                    i = v * width + u
+                    fu = float(u)
+                    inv_det = 1.0 / ((k[0] + v * k[2]) + fu * k[1])
+                    depth_out[i] = k[12] * inv_det
+                    cos_i = abs((k[9] + v * k[11]) + fu * k[10]) * inv_len[i]
+                    cos_out[i] = cos_i
+                    light = lit[side] + headlight * cos_i
+                    r0, g0, b0 = rgb[side, 0] * light, rgb[side, 1] * light, rgb[side, 2] * light
+                    if tex_i[side, 0] >= 0:
+                        b1 = ((k[3] + v * k[5]) + fu * k[4]) * inv_det
+                        b2 = ((k[6] + v * k[8]) + fu * k[7]) * inv_det
+                        tu = tex_uv[side, 0] + tex_uv[side, 2] * b1 + tex_uv[side, 3] * b2
+                        tv = tex_uv[side, 1] + tex_uv[side, 4] * b1 + tex_uv[side, 5] * b2
+                        tu -= np.floor(tu)
+                        tv -= np.floor(tv)
+                        w, h = tex_i[side, 1], tex_i[side, 2]
+                        texel = tex_i[side, 3] + (min(int((1.0 - tv) * h), h - 1) * w + min(int(tu * w), w - 1)) * 3
+                        x0 = r0 * _UNIT[tex_data[texel]] * 255.0 + 0.5
+                        x1 = g0 * _UNIT[tex_data[texel + 1]] * 255.0 + 0.5
+                        x2 = b0 * _UNIT[tex_data[texel + 2]] * 255.0 + 0.5
+                    else:
+                        x0 = r0 * 255.0 + 0.5
+                        x1 = g0 * 255.0 + 0.5
+                        x2 = b0 * 255.0 + 0.5
+                    color_out[i, 0] = np.int32(min(max(x0, 0.0), 255.0))
+                    color_out[i, 1] = np.int32(min(max(x1, 0.0), 255.0))
+                    color_out[i, 2] = np.int32(min(max(x2, 0.0), 255.0))
+                    inst_out[i] = ins[side]
+                    cls_out[i] = cls[side]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

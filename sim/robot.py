@@ -83,6 +83,7 @@ class SimRobot:
             raise ConfigError(f"start pose ({pose.x_m:.2f}, {pose.y_m:.2f}) of world '{world.name}' is not free "
                               f"for a robot of radius {d.footprint_radius_m} m")
         self._pose = pose
+        self._clearance_m = self._field.clearance_m(pose.x_m, pose.y_m)  # at self._pose
         self._t_ns = clock.now_ns()
         self._dt_ns = int(round(NS_PER_S / d.physics_hz))
         self._dt_s = self._dt_ns / NS_PER_S
@@ -189,6 +190,7 @@ class SimRobot:
         self.world = world
         self._field = world.derived(("collision", d.ground_clearance_m, d.height_m),
                                     lambda: CollisionField(world, d.ground_clearance_m, d.height_m))
+        self._clearance_m = self._field.clearance_m(self._pose.x_m, self._pose.y_m)
         self._renderer = None
         self._last_render = None
 
@@ -219,9 +221,11 @@ class SimRobot:
         new = integrate_arc(self._pose, self._v, self._w, dt)
         radius = d.footprint_radius_m
         c_new = self._field.clearance_m(new.x_m, new.y_m)
-        if c_new < radius and c_new < self._field.clearance_m(self._pose.x_m, self._pose.y_m) - 1e-9:
+        if c_new < radius and c_new < self._clearance_m - 1e-9:
             self._blocked(c_new)  # the bumper stops the translation; turning in place stays possible
             new = Pose2D(self._pose.x_m, self._pose.y_m, integrate_arc(self._pose, 0.0, self._w, dt).yaw_rad)
+        else:
+            self._clearance_m = c_new
         if c_new >= radius + 0.01:
             self._in_contact = False
             self._blocked_s = 0.0
