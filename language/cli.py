@@ -4,6 +4,7 @@
 * ``semnav intent TEXT|- [--json]``: classify a command (``-``: one per line from stdin).
 * ``semnav train intent``: train the TextCNN head and write the shipped weights.
 * ``semnav train speech-data``: training commands spoken by espeak-ng and transcribed by whisper.
+* ``semnav train confusions``: mine what whisper heard for the object phrases of those commands.
 * ``semnav eval intent``: accuracy / macro-F1 on held-out generated commands and HuRIC,
   against the keyword baseline; ``--speech N`` adds N commands synthesized and recognised.
 """
@@ -123,6 +124,11 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--spoken", nargs="+", default=None, metavar="FILE",
                    help="transcripts of spoken training commands from 'semnav train speech-data' (default: every "
                         "committed language/data/spoken_commands*.jsonl; 'none': text only)")
+    p.add_argument("--confusions", default=None, metavar="FILE",
+                   help="misheard object phrases from 'semnav train confusions' (default: the committed "
+                        "language/data/stt_confusions.json; 'none': no mined confusions)")
+    p.add_argument("--confusion-rate", type=float, default=d.confusion_rate,
+                   help="share of generated commands whose object phrase is replaced by a misheard one")
 
 
 def _run_train(args: argparse.Namespace) -> int:
@@ -151,9 +157,22 @@ def _run_train(args: argparse.Namespace) -> int:
                 return EXIT_INVALID
             names.append(path.name)
     spoken_name = ", ".join(names)
+    from language.speechdata import DEFAULT_CONFUSIONS_PATH, read_confusions
+
+    confusions = None
+    confusions_path = Path(args.confusions) if args.confusions not in (None, "none") else DEFAULT_CONFUSIONS_PATH
+    if args.confusions != "none":
+        try:
+            confusions = read_confusions(confusions_path)
+        except InputError as exc:
+            _error(str(exc))
+            return EXIT_INVALID
+    if not 0.0 <= args.confusion_rate <= 1.0:
+        _error(f"--confusion-rate must be between 0 and 1, got {args.confusion_rate}")
+        return EXIT_INVALID
     out = args.out or default_weights_path()
     config = TrainConfig(seed=args.seed, per_class=args.per_class, negatives=args.negatives, epochs=args.epochs,
-                         spoken_repeat=max(1, args.spoken_repeat))
+                         spoken_repeat=max(1, args.spoken_repeat), confusion_rate=args.confusion_rate)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()) as bar:
         tasks: dict[str, int] = {}
 
@@ -163,7 +182,8 @@ def _run_train(args: argparse.Namespace) -> int:
                 tasks[stage] = bar.add_task(label, total=total)
             bar.update(tasks[stage], completed=done)
 
-        report = train_intent(out, config, spoken=spoken, spoken_name=spoken_name, progress=progress)
+        report = train_intent(out, config, spoken=spoken, spoken_name=spoken_name, confusions=confusions,
+                              confusions_name=confusions_path.name if confusions else "", progress=progress)
     print(f"wrote {report.path}: {report.examples} commands ({len(spoken)} spoken, a tenth of those for "
           f"calibration), {report.epochs} epochs, final loss {report.final_loss:.4f}, development accuracy "
           f"{report.dev_accuracy:.4f}, not-understood threshold {report.threshold:.2f} (encoding "
@@ -215,6 +235,43 @@ def _run_speech_data(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# --- train confusions ----------------------------------------------------------------------
+def _configure_confusions(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--spoken", nargs="+", type=Path, default=None, metavar="FILE",
+                   help="spoken training commands to mine (default: every committed language/data/spoken_commands*.jsonl)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="where to write the table (default: language/data/stt_confusions.json)")
+
+
+def _run_confusions(args: argparse.Namespace) -> int:
+    from language.speechdata import (
+        DEFAULT_CONFUSIONS_PATH,
+        default_spoken_files,
+        mine_confusions,
+        read_spoken,
+        write_confusions,
+    )
+    from semnav.errors import InputError
+
+    paths = args.spoken or default_spoken_files()
+    commands = []
+    try:
+        for path in paths:
+            commands.extend(read_spoken(path)[1])
+    except InputError as exc:
+        _error(str(exc))
+        return EXIT_INVALID
+    mining = mine_confusions(commands)
+    out = args.out or DEFAULT_CONFUSIONS_PATH
+    write_confusions(out, mining, [p.name for p in paths])
+    h = mining.header()
+    left_out = ", ".join(f"{n} {why}" for why, n in h["excluded"].items())
+    print(f"wrote {out}: {h['substitutions']} misheard object phrases ({h['phrases']} phrases) from "
+          f"{h['commands']} spoken commands naming an object; {h['heard_right']} heard right, {h['entangled']} "
+          f"with a change across the phrase's edge; left out: {left_out}")
+    return EXIT_OK
+
+
 # --- eval intent ----------------------------------------------------------------------------
 def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", type=Path, default=None, help="a head trained by 'semnav train intent'")
@@ -230,6 +287,8 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--alternatives", type=int, default=1, metavar="K",
                    help="classify whisper's K best transcripts and keep the most confident (default 1: the best "
                         "transcript only; at most --beam-size)")
+    p.add_argument("--also-weights", type=Path, default=None, metavar="FILE",
+                   help="also score this head on the same sets and, for --speech, the very same transcripts")
     p.add_argument("--json", type=Path, default=None, help="also write all figures to this JSON file")
 
 
@@ -252,15 +311,18 @@ def _run_eval(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.progress import Progress
 
-    from language.evaluate import default_heldout, evaluate_speech, evaluate_text, huric_examples
+    from language.evaluate import default_heldout, evaluate_speech, evaluate_text, huric_examples, rescore_speech
     from language.intent import IntentClassifier
     from semnav.errors import ConfigError, InputError, ModelError
 
     console = Console()
     huric: list = []
     huric_other: list = []
+    other = None
     try:
         classifier = IntentClassifier.load(args.weights)
+        if args.also_weights is not None:
+            other = IntentClassifier.load(args.also_weights)
         if args.huric is not None:
             huric = huric_examples(args.huric)
             huric_other = huric_examples(args.huric, with_target=False)
@@ -278,6 +340,8 @@ def _run_eval(args: argparse.Namespace) -> int:
         if not examples:
             continue
         results = evaluate_text(classifier, examples)
+        if other is not None:
+            results[f"classifier {args.also_weights.name}"] = evaluate_text(other, examples)["classifier"]
         _print_scores(console, f"{name}: {len(examples)} commands", results)
         figures[name] = {k: v.as_dict() for k, v in results.items()}
     if args.speech > 0:
@@ -302,12 +366,18 @@ def _run_eval(args: argparse.Namespace) -> int:
             report = evaluate_speech(classifier, stt, tts, examples, rng,
                                      progress=lambda done, total: bar.update(task, completed=done),
                                      use_alternatives=args.alternatives > 1)
+        reports = {"whisper + classifier": report}
+        if other is not None:
+            reports[f"whisper + {args.also_weights.name}"] = rescore_speech(report, other, args.alternatives > 1)
         _print_scores(console, f"from synthesized speech: {len(examples)} commands, WER "
                       f"{100 * report.wer:.1f} %, STT real-time factor {report.real_time_factor:.2f}",
-                      {"whisper + classifier": report.scores})
-        figures["speech"] = report.as_dict()
-        by_voice = figures["speech"]["label_accuracy_by_voice"]  # type: ignore[index]
-        console.print("label accuracy by voice: " + ", ".join(f"{v} {100 * a:.0f} %" for v, a in by_voice.items()))
+                      {k: r.scores for k, r in reports.items()})
+        for name, r in reports.items():
+            key = "speech" if r is report else f"speech {args.also_weights.name}"  # type: ignore[union-attr]
+            figures[key] = r.as_dict()
+            by_voice = figures[key]["label_accuracy_by_voice"]  # type: ignore[index]
+            console.print(f"{name}: label accuracy by voice: "
+                          + ", ".join(f"{v} {100 * a:.0f} %" for v, a in by_voice.items()))
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2))
         console.print(f"wrote {args.json}")
@@ -321,6 +391,8 @@ COMMANDS: list[Command] = [
     Command(("train", "intent"), "train the intent classifier's TextCNN head", _configure_train, _run_train),
     Command(("train", "speech-data"), "speak training commands with espeak-ng and transcribe them (for train intent)",
             _configure_speech_data, _run_speech_data),
+    Command(("train", "confusions"), "mine what whisper heard for object phrases of the spoken training commands",
+            _configure_confusions, _run_confusions),
     Command(("eval", "intent"), "evaluate the intent classifier (generated, HuRIC, speech)", _configure_eval,
             _run_eval),
 ]

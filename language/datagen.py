@@ -4,7 +4,9 @@ A command is a template ("can you help me find my {obj}?") filled with one of th
 everyday words for a COCO class (:data:`language.vocabulary.OBJECT_WORDS`), wrapped in a
 greeting, politeness and filler, sometimes with a second thing or a room named after the
 target ("bring the {obj} from the {other}"), and sometimes with speech-recogniser-like
-errors (dropped articles, misspelt letters, no punctuation). Negatives name no COCO object
+errors (dropped articles, misspelt letters, no punctuation) and, given a table mined from
+spoken training commands (:func:`language.speechdata.mine_confusions`), the object phrase
+replaced by what the speech recogniser really heard for it ("vase" → "maze"). Negatives name no COCO object
 ("what's the weather?", "go to the kitchen", "bring me the towel"); their label is None.
 
 Templates are split in two disjoint families: :data:`TRAIN_TEMPLATES` and
@@ -14,6 +16,7 @@ training. Everything random comes from the ``numpy.random.Generator`` passed in.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -288,6 +291,14 @@ def _dress(core: str, rng: np.random.Generator, speech_noise: float = 0.3) -> st
     return text
 
 
+def _misheard(word: str, confusions: Mapping[str, Mapping[str, int]], rng: np.random.Generator) -> str:
+    """One of the things the recogniser heard for ``word``, drawn in proportion to how often."""
+    heard = confusions[word]
+    names = sorted(heard)
+    counts = np.asarray([heard[n] for n in names], dtype=float)
+    return names[int(rng.choice(len(names), p=counts / counts.sum()))]
+
+
 def generate(
     templates: tuple[str, ...],
     negatives: tuple[str, ...],
@@ -295,18 +306,26 @@ def generate(
     negative_count: int,
     rng: np.random.Generator,
     speech_noise: float = 0.3,
+    confusions: Mapping[str, Mapping[str, int]] | None = None,
+    confusion_rate: float = 0.0,
 ) -> list[Example]:
     """``per_class`` commands for each COCO class plus ``negative_count`` with no object.
 
     Every everyday word of a class is used about equally often; templates are drawn
     uniformly; ``speech_noise`` is the share of commands given recogniser-like errors.
-    The result is shuffled with ``rng``.
+    With ``confusions`` (object phrase -> {heard instead: count}), a ``confusion_rate``
+    share of the commands whose object phrase is in the table say what the recogniser
+    heard instead (the label stays the spoken object's). The result is shuffled with ``rng``.
     """
+    if not 0.0 <= confusion_rate <= 1.0:
+        raise ValueError(f"confusion_rate must be between 0 and 1, got {confusion_rate}")
     examples: list[Example] = []
     for label in COCO_CLASSES:
         words = OBJECT_WORDS[label]
         for i in range(per_class):
             word = words[i % len(words)] if i < 2 * len(words) else words[int(rng.integers(len(words)))]
+            if confusions and confusion_rate > 0 and confusions.get(word) and rng.random() < confusion_rate:
+                word = _misheard(word, confusions, rng)
             template = templates[int(rng.integers(len(templates)))]
             core = _fill(template, word, rng, label)
             examples.append(Example(_dress(core, rng, speech_noise), label, template))
@@ -318,9 +337,16 @@ def generate(
     return [examples[int(i)] for i in order]
 
 
-def training_set(rng: np.random.Generator, per_class: int = 150, negative_count: int = 1500) -> list[Example]:
-    """Commands from the training templates only."""
-    return generate(TRAIN_TEMPLATES, TRAIN_NEGATIVES, per_class, negative_count, rng)
+def training_set(
+    rng: np.random.Generator,
+    per_class: int = 150,
+    negative_count: int = 1500,
+    confusions: Mapping[str, Mapping[str, int]] | None = None,
+    confusion_rate: float = 0.0,
+) -> list[Example]:
+    """Commands from the training templates only (optionally with mined recogniser confusions)."""
+    return generate(TRAIN_TEMPLATES, TRAIN_NEGATIVES, per_class, negative_count, rng,
+                    confusions=confusions, confusion_rate=confusion_rate)
 
 
 def heldout_set(

@@ -43,6 +43,7 @@ __all__ = [
     "SpeechCase",
     "SpeechReport",
     "evaluate_speech",
+    "rescore_speech",
     "SPEECH_VOICES",
     "default_heldout",
 ]
@@ -157,6 +158,7 @@ class SpeechCase:
     audio_s: float
     decode_s: float
     classify_s: float
+    alternatives: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -223,10 +225,34 @@ def evaluate_speech(
             result = classifier.classify(heard.text)
         classify_s = timer() - t0
         cases.append(SpeechCase(ex.text, ex.label, voice, rate, heard.text, result.label, heard.audio_s,
-                                heard.decode_s, classify_s))
+                                heard.decode_s, classify_s, tuple(t for t, _ in heard.alternatives)))
         if progress:
             progress(i + 1, len(examples))
+    return _speech_report(cases)
+
+
+def _speech_report(cases: list[SpeechCase]) -> SpeechReport:
     wer = word_error_rate([c.text for c in cases], [c.transcript for c in cases])
     audio_s = sum(c.audio_s for c in cases)
     rtf = sum(c.decode_s for c in cases) / audio_s if audio_s else 0.0
     return SpeechReport(cases, wer, score([c.truth for c in cases], [c.predicted for c in cases]), rtf)
+
+
+def rescore_speech(
+    report: SpeechReport, classifier: IntentClassifier, use_alternatives: bool = False
+) -> SpeechReport:
+    """The same audio and transcripts as ``report``, classified by another ``classifier``.
+
+    Lets two heads be compared on identical recognitions (whisper runs once); with
+    ``use_alternatives`` each case's n-best is read as :func:`evaluate_speech` does.
+    """
+    import dataclasses
+
+    cases = []
+    for c in report.cases:
+        if use_alternatives and len(c.alternatives) > 1:
+            result = classifier.classify_alternatives(list(c.alternatives))
+        else:
+            result = classifier.classify(c.transcript)
+        cases.append(dataclasses.replace(c, predicted=result.label))
+    return _speech_report(cases)

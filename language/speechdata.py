@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Callable, Sequence
+import re
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -40,6 +41,13 @@ __all__ = [
     "write_spoken",
     "read_spoken",
     "spoken_examples",
+    "DEFAULT_CONFUSIONS_PATH",
+    "Confusions",
+    "ConfusionMining",
+    "heard_object",
+    "mine_confusions",
+    "write_confusions",
+    "read_confusions",
 ]
 
 log = logging.getLogger(__name__)
@@ -167,3 +175,192 @@ def read_spoken(path: Path) -> tuple[dict[str, Any], list[SpokenCommand]]:
 def spoken_examples(commands: Sequence[SpokenCommand]) -> list[Example]:
     """The transcripts as training examples, labelled with what was spoken (empty ones dropped)."""
     return [Example(c.transcript, c.label, "spoken:" + c.template) for c in commands if c.transcript.strip()]
+
+
+# --- what the recogniser makes of object words --------------------------------------------
+DEFAULT_CONFUSIONS_PATH = Path(__file__).resolve().parent / "data" / "stt_confusions.json"
+"""The committed table of misheard object phrases (``semnav train confusions`` writes it)."""
+
+Confusions = Mapping[str, Mapping[str, int]]
+"""object phrase -> {what the recogniser heard instead: how often}."""
+
+
+@dataclass(frozen=True)
+class ConfusionMining:
+    """The mined table and what was left out of it, with counts, for the record."""
+
+    table: dict[str, dict[str, int]]
+    commands: int
+    heard_right: int
+    entangled: int
+    excluded: dict[str, int]
+
+    def header(self) -> dict[str, Any]:
+        return {"commands": self.commands, "heard_right": self.heard_right, "entangled": self.entangled,
+                "excluded": dict(self.excluded),
+                "substitutions": sum(sum(v.values()) for v in self.table.values()),
+                "phrases": len(self.table)}
+
+
+def _words(text: str) -> list[str]:
+    return re.sub(r"[^a-z0-9' ]+", " ", text.lower()).split()
+
+
+def _find(words: list[str], phrase: list[str]) -> int:
+    for i in range(len(words) - len(phrase) + 1):
+        if words[i:i + len(phrase)] == phrase:
+            return i
+    return -1
+
+
+def _command_words() -> frozenset[str]:
+    """Every word the generator puts around an object (training templates, greetings, fillers)."""
+    from language import datagen
+
+    texts = [*datagen.TRAIN_TEMPLATES, *datagen.TRAIN_NEGATIVES, *datagen._GREETINGS, *datagen._POLITE_PREFIX,
+             *datagen._POLITE_SUFFIX, *datagen._FILLERS, *datagen._DETERMINERS, *datagen._STUFF]
+    return frozenset(w for t in texts for w in _words(re.sub(r"\{\w+\}", " ", t)))
+
+
+def _object_span(words: list[str], label: str) -> tuple[str, int, int] | None:
+    """(phrase as the vocabulary spells it, start, end) of the label's longest phrase in ``words``."""
+    from language.vocabulary import OBJECT_WORDS
+
+    for phrase in sorted(OBJECT_WORDS[label], key=lambda p: -len(_words(p))):
+        pw = _words(phrase)
+        at = _find(words, pw)
+        if at >= 0:
+            return phrase, at, at + len(pw)
+    return None
+
+
+def heard_object(text: str, transcript: str, label: str) -> tuple[str, str] | None:
+    """(object phrase spoken, what the transcript has in its place) for one spoken command.
+
+    The phrase is spelt as in :data:`language.vocabulary.OBJECT_WORDS` (the generator's
+    key, "carry-on"); the heard words are lower case without punctuation.
+
+    The words of ``text`` and ``transcript`` are aligned (``difflib``); the transcript
+    words aligned to the object phrase's words replace them. None when the text holds no
+    phrase of ``label`` or when a change crosses the phrase's edge ("the urn" → "learn":
+    which heard words belong to the object is not clear).
+    """
+    import difflib
+
+    ref, hyp = _words(text), _words(transcript)
+    span = _object_span(ref, label)
+    if span is None:
+        return None
+    phrase, s0, s1 = span
+    heard: list[str] = []
+    for tag, a0, a1, b0, b1 in difflib.SequenceMatcher(a=ref, b=hyp, autojunk=False).get_opcodes():
+        inside = s0 <= a0 and a1 <= s1 and (a0 < a1 or s0 < a0 < s1)
+        overlaps = a0 < s1 and a1 > s0
+        if tag == "equal":
+            if overlaps:
+                heard.extend(hyp[b0 + max(s0 - a0, 0):b0 + min(s1, a1) - a0])
+        elif overlaps and not inside:
+            return None
+        elif inside:
+            heard.extend(hyp[b0:b1])
+    return phrase, " ".join(heard)
+
+
+def mine_confusions(commands: Sequence[SpokenCommand]) -> ConfusionMining:
+    """Which object phrases the recogniser turned into which words, from spoken training commands.
+
+    A substitution is kept only if what was heard names nothing the robot knows: not a
+    phrase of any class in :data:`language.vocabulary.OBJECT_WORDS` (heard "mouse" for
+    "vase", "man" for "bed": they name another class, and "toothbrush" for "tooth brush"
+    still names the right one), no non-COCO thing or room (:data:`OTHER_THINGS`,
+    :data:`PLACES`: "lamp" for "lamb" must stay a thing the robot cannot find), not only
+    the generator's command words ("to", "there"), and not nothing (a dropped word). A
+    word of a non-COCO thing or room counts too ("room" of "living room"). When one word of
+    a phrase changed and that word is a phrase of the class itself ("flower vase" heard
+    "flower maze"), the word's own substitution is counted as well ("vase" → "maze").
+    """
+    from language.vocabulary import OTHER_THINGS, PLACES, KeywordMatcher
+
+    from language.vocabulary import OBJECT_WORDS
+
+    matcher = KeywordMatcher()
+    known = frozenset(w for p in (*OTHER_THINGS, *PLACES) for w in _words(p))
+    command_words = _command_words()
+    table: dict[str, dict[str, int]] = {}
+    excluded = {"dropped": 0, "names a class": 0, "names a thing or room": 0, "command words only": 0,
+                "spelling": 0}
+
+    def reason(phrase: str, heard: str, label: str) -> str | None:
+        """Why ``heard`` for ``phrase`` is no use (None: keep it)."""
+        hw = heard.split()
+        named = matcher.match(heard)
+        if not hw:
+            return "dropped"
+        if heard.replace(" ", "") == "".join(_words(phrase)) or named == label:
+            return "spelling"
+        if named is not None:
+            return "names a class"
+        if any(w in known for w in hw):
+            return "names a thing or room"
+        if all(w in command_words for w in hw):
+            return "command words only"
+        return None
+
+    def add(phrase: str, heard: str) -> None:
+        table.setdefault(phrase, {})
+        table[phrase][heard] = table[phrase].get(heard, 0) + 1
+
+    n = right = entangled = 0
+    for c in commands:
+        if c.label is None or not c.transcript.strip():
+            continue
+        n += 1
+        pair = heard_object(c.text, c.transcript, c.label)
+        if pair is None:
+            entangled += 1
+            continue
+        phrase, heard = pair
+        if heard == " ".join(_words(phrase)):
+            right += 1
+            continue
+        why = reason(phrase, heard, c.label)
+        if why is not None:
+            excluded[why] += 1
+            continue
+        add(phrase, heard)
+        pw, hw = _words(phrase), heard.split()
+        changed = [k for k in range(len(pw)) if len(hw) == len(pw) and pw[k] != hw[k]]
+        # "flower vase" heard "flower maze": "vase" alone, a phrase of its own, was heard "maze" too
+        if len(pw) > 1 and len(changed) == 1 and pw[changed[0]] in OBJECT_WORDS[c.label]:
+            k = changed[0]
+            if reason(pw[k], hw[k], c.label) is None:
+                add(pw[k], hw[k])
+    ordered = {p: dict(sorted(v.items(), key=lambda kv: (-kv[1], kv[0]))) for p, v in sorted(table.items())}
+    return ConfusionMining(ordered, n, right, entangled, excluded)
+
+
+def write_confusions(path: Path, mining: ConfusionMining, sources: Sequence[str]) -> None:
+    """Write the mined table as JSON: a header (sources, counts) and the table."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = {"sources": list(sources), "command": "semnav train confusions", **mining.header()}
+    path.write_text(json.dumps({"header": header, "confusions": mining.table}, indent=1, sort_keys=False) + "\n",
+                    encoding="utf-8")
+
+
+def read_confusions(path: Path = DEFAULT_CONFUSIONS_PATH) -> dict[str, dict[str, int]]:
+    """The table of a file written by :func:`write_confusions`.
+
+    Raises:
+        InputError: the file is missing or not such a table (the message says what is wrong).
+    """
+    if not path.is_file():
+        raise InputError(f"the recogniser confusion table {path} does not exist; make it with: "
+                         "semnav train confusions")
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))["confusions"]
+        table = {str(p): {str(h): int(n) for h, n in heard.items()} for p, heard in raw.items()}
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"{path} is not a confusion table ({type(exc).__name__}: {exc})") from None
+    if any(n < 1 for heard in table.values() for n in heard.values()):
+        raise InputError(f"{path}: every count must be at least 1")
+    return table

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -55,6 +55,7 @@ class TrainConfig:
     max_tokens: int = 48
     spoken_dev_share: float = 0.1
     spoken_repeat: int = 1
+    confusion_rate: float = 0.25
 
 
 @dataclass(frozen=True)
@@ -164,6 +165,8 @@ def train_intent(
     examples: list[Example] | None = None,
     spoken: Sequence[SpokenCommand] = (),
     spoken_name: str = "",
+    confusions: Mapping[str, Mapping[str, int]] | None = None,
+    confusions_name: str = "",
     progress: Progress | None = None,
     timer: Callable[[], float] | None = None,
 ) -> TrainReport:
@@ -179,6 +182,11 @@ def train_intent(
             seed) joins the development set that calibrates the threshold, the rest joins
             the training commands (``spoken_repeat`` times per epoch).
         spoken_name: the spoken set's file name, recorded in the weights' metadata.
+        confusions: object phrase -> {what the recogniser heard: count}
+            (:func:`language.speechdata.mine_confusions`); a ``confusion_rate`` share of the
+            generated commands (training and development) whose object phrase is in it say the
+            misheard words instead. None: none.
+        confusions_name: the table's file name, recorded in the metadata.
         progress: called as encoding and epochs advance.
         timer: a monotonic clock in seconds for the report (default ``time.perf_counter``).
     """
@@ -193,8 +201,10 @@ def train_intent(
     rng = np.random.default_rng(config.seed)
     torch.manual_seed(config.seed)
     if examples is None:
-        examples = training_set(rng, per_class=config.per_class, negative_count=config.negatives)
-    dev = training_set(np.random.default_rng(config.seed + 1000), config.dev_per_class, config.dev_negatives)
+        examples = training_set(rng, per_class=config.per_class, negative_count=config.negatives,
+                                confusions=confusions, confusion_rate=config.confusion_rate)
+    dev = training_set(np.random.default_rng(config.seed + 1000), config.dev_per_class, config.dev_negatives,
+                       confusions=confusions, confusion_rate=config.confusion_rate)
     if spoken:
         heard = spoken_examples(spoken)
         order = np.random.default_rng(config.seed + 2000).permutation(len(heard))
@@ -244,6 +254,8 @@ def train_intent(
     meta["encoder"] = encoder.path.name
     meta["spoken_commands"] = len(spoken)
     meta["spoken_file"] = spoken_name
+    meta["confusions_file"] = confusions_name if confusions else ""
+    meta["confusion_phrases"] = len(confusions) if confusions else 0
     save_head(out_path, head, threshold, meta)
     log.info("wrote %s (threshold %.2f, development accuracy %.4f)", out_path, threshold, dev_acc)
     return TrainReport(len(examples) + len(spoken_train), config.epochs, final_loss, dev_acc, threshold, encode_s,
