@@ -465,15 +465,17 @@ def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, cell, group, nbx, nby, fx, f
             by1 = min(int(np.floor((v + r) / step)), nby - 1)
             for by in range(by0, by1 + 1):
                 for bx in range(bx0, bx1 + 1):
+                    f = flags[by, bx]
+                    c = cand[by, bx] if splitting else -1
+                    if f != 0 and (c == -1 or c == -2 or c == e):
+                        continue  # flagged already, and nothing more to note
                     if zmin <= bmax[by, bx] * (1.0 + 1e-5) + 1e-6:
-                        if splitting:
-                            c = cand[by, bx]
-                            if c == -3:
-                                cand[by, bx] = e
-                            elif c >= 0 and c != e and not _same_edge(edges, cam, c, e):
-                                cand[by, bx] = -2
-                        if flags[by, bx] == 0:
+                        if f == 0:
                             flags[by, bx] = 1
+                        if c == -3:
+                            cand[by, bx] = e
+                        elif c >= 0 and c != e and not _same_edge(edges, cam, c, e):
+                            cand[by, bx] = -2
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, fy, cx, cy, step, z_near, band,
