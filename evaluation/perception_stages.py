@@ -299,7 +299,7 @@ def plot_stages(run: StageRun, path: str | Path) -> Path:
     y = np.arange(len(objs))
     fig, ax = plt.subplots(figsize=(10, 0.32 * len(objs) + 1.5))
     for off, key, colour in ((-0.27, "sight", "0.7"), (0.0, "det", "tab:blue"), (0.27, "fused", "tab:green")):
-        ax.barh(y + off, [max(getattr(o, key), 0.8) for o in objs], height=0.27, color=colour, label=key)
+        ax.barh(y + off, [getattr(o, key) or np.nan for o in objs], height=0.27, color=colour, label=key)
     ax.set_xscale("log")
     ax.set_yticks(y, [f"{o.name} ({o.label})" for o in objs], fontsize=7)
     for k, o in enumerate(objs):
@@ -310,7 +310,8 @@ def plot_stages(run: StageRun, path: str | Path) -> Path:
     ax.set_xlabel("frames of the tour (log scale)")
     found = sum(o.in_d for o in objs)
     ax.set_title(f"{run.world}: {run.frames} frames; {found} of {len(objs)} objects in sight end in D")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.set_xlim(left=0.8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.06 - 1.2 / (0.32 * len(objs) + 1.5)), ncol=3, fontsize=8)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return Path(path)
@@ -335,6 +336,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--param", action="append", default=[], help="SemanticMapParams override KEY=VALUE")
     ap.add_argument("--tau", type=float, default=None, help="fusion IoU threshold (default: PerceptionParams')")
+    ap.add_argument("--depth-fallback", choices=("on", "off"), default=None,
+                    help="PerceptionParams.depth_fallback (default: the pipeline's)")
     args = ap.parse_args(argv)
     console = Console(width=170)
     try:
@@ -344,7 +347,10 @@ def main(argv: list[str] | None = None) -> int:
         with Progress(TextColumn("replaying tour frames"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                       console=console) as bar:
             task = bar.add_task("frames", total=None)
-            pp = PerceptionParams() if args.tau is None else PerceptionParams(tau=args.tau)
+            over: dict[str, Any] = {} if args.tau is None else {"tau": args.tau}
+            if args.depth_fallback is not None:
+                over["depth_fallback"] = args.depth_fallback == "on"
+            pp = PerceptionParams(**over)
             run = run_stages(world, args.log, perception=Perception.load_default(pp), map_params=params,
                              stride=args.stride, seed=args.seed,
                              progress=lambda k, n: bar.update(task, completed=k, total=n))

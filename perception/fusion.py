@@ -40,6 +40,7 @@ class Match:
     n_points: int
     extent_m: float
     joined: tuple[int, ...] = ()
+    depth_only: bool = False  # the region came from the depth image alone (no PointNet region on the mask)
 
 
 def _bbox(mask: NDArray[np.bool_]) -> tuple[int, int, int, int] | None:
@@ -163,6 +164,7 @@ def fuse(
     tau: float = DEFAULT_TAU,
     min_points: int = 20,
     join_inside: float | None = 0.8,
+    depth_fallback: bool = False,
 ) -> list[Match]:
     """Paper Alg. 1 lines 6-17: match masks with depth regions and locate each matched object.
 
@@ -175,6 +177,9 @@ def fuse(
         min_points: matches with fewer valid depth points in ``mask & region`` are dropped.
         join_inside: join the best region with the regions this much inside the mask (see
             the module doc); ``None`` = the best region alone, as in the paper.
+        depth_fallback: a mask that no region overlaps (PointNet labelled its surface
+            background) is compared with the depth region it lies on instead
+            (:func:`perception.pointnet.depth_region_of_mask`); the same tau applies.
     """
     if join_inside is not None and not 0.0 < join_inside <= 1.0:
         raise InputError(f"join_inside must lie in (0, 1] or be None, got {join_inside}")
@@ -185,15 +190,25 @@ def fuse(
     if join_inside is not None:
         ious, joined = join_regions(masks, rmasks, ious, join_inside)
     out: list[Match] = []
-    for i, j, iou in match_masks(ious, tau):
-        region = np.logical_or.reduce([rmasks[k] for k in joined[i]]) if joined[i] else rmasks[j]
+    pairs = [(i, j, iou, rmasks[j] if not joined[i] else np.logical_or.reduce([rmasks[k] for k in joined[i]]))
+             for i, j, iou in match_masks(ious, tau)]
+    if depth_fallback:
+        from perception.pointnet import depth_region_of_mask
+
+        for i, d in enumerate(detections):
+            if ious.shape[1] and ious[i].max() > 0.0:
+                continue
+            region = depth_region_of_mask(d.mask, depth)
+            iou = mask_iou(d.mask, region)
+            if iou > tau:
+                pairs.append((i, -1, iou, region))
+    for i, j, iou, region in pairs:
         both = detections[i].mask & region & (depth > 0) & np.isfinite(depth)
         vu = np.argwhere(both)
         if vu.shape[0] < min_points:
             continue
         pts = backproject(depth, K, vu)
         spread = np.percentile(pts, 95, axis=0) - np.percentile(pts, 5, axis=0)
-        out.append(
-            Match(detections[i], j, iou, robust_centroid(pts), int(vu.shape[0]), float(spread.max()), joined[i])
-        )
-    return out
+        out.append(Match(detections[i], j, iou, robust_centroid(pts), int(vu.shape[0]), float(spread.max()),
+                         joined[i], depth_only=j < 0))
+    return sorted(out, key=lambda m: detections.index(m.detection))

@@ -56,6 +56,11 @@ class PerceptionParams(BaseModel):
         description="frames are processed at this fraction of their "
         "resolution (the detector sees 320x240 anyway); observation masks are returned at full size",
     )
+    depth_fallback: bool = Field(
+        False,
+        description="a detector mask that no PointNet region overlaps is matched against the depth "
+        "region it lies on (perception.fusion.fuse)",
+    )
     centre_offset: bool = Field(
         True,
         description="move the visible-surface centroid back along the view ray by "
@@ -208,7 +213,8 @@ class Perception:
         dets = self.detector.detect(color)
         dets = [d for d in dets if d.confidence >= self.params.conf_thr]
         regions = self.pointnet.segment(color, depth, K, frame.T_base_camera) if dets else []
-        matches = fuse(dets, regions, depth, K, self.params.tau, self.params.min_points)
+        matches = fuse(dets, regions, depth, K, self.params.tau, self.params.min_points,
+                       depth_fallback=self.params.depth_fallback)
         obs = []
         H, W = frame.depth_m.shape
         for m in matches:

@@ -507,6 +507,55 @@ def propagate_labels(
     return out
 
 
+def depth_region_of_mask(
+    mask: NDArray[np.bool_],
+    depth_m: NDArray[np.floating],
+    rel_jump: float = 0.06,
+    erode_px: int = 2,
+    ring_px: tuple[int, int] = (3, 8),
+    k_mad: float = 2.5,
+) -> NDArray[np.bool_]:
+    """The depth region a detector mask lies on, from the depth image alone (no PointNet labels).
+
+    For a mask that no PointNet region overlaps (PointNet labelled the surface background):
+    the mask's interior pixels whose depth is near the mask's median depth (within ``k_mad``
+    robust deviations + 5 cm) seed "object", a ring of pixels ``ring_px`` outside the mask
+    seeds "background", and :func:`propagate_labels` grows both over the depth image, so
+    the region stops at real depth edges (the wall seen through a plant's leaves goes to the
+    background) and elsewhere between the two seeds. Fusion then compares it with the mask
+    by IoU, as any region. Returns an all-False mask when the mask has too little depth.
+    """
+    import cv2
+
+    m = np.asarray(mask, dtype=bool)
+    z = np.asarray(depth_m, dtype=np.float32)
+    out = np.zeros(m.shape, dtype=bool)
+    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    if rows.size == 0:
+        return out
+    pad = ring_px[1] + 2
+    r0, r1 = max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, m.shape[0])
+    c0, c1 = max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, m.shape[1])
+    mc, zc = m[r0:r1, c0:c1].astype(np.uint8), z[r0:r1, c0:c1]
+    valid = (zc > 0.05) & np.isfinite(zc)
+    inner = cv2.erode(mc, np.ones((2 * erode_px + 1,) * 2, np.uint8)) > 0
+    inner &= valid
+    if np.count_nonzero(inner) < 4:
+        return out
+    zi = zc[inner]
+    med = float(np.median(zi))
+    mad = float(np.median(np.abs(zi - med))) * 1.4826
+    obj_seed = inner & (np.abs(zc - med) <= k_mad * mad + 0.05)
+    near = cv2.dilate(mc, np.ones((2 * ring_px[0] + 1,) * 2, np.uint8)) > 0
+    far = cv2.dilate(mc, np.ones((2 * ring_px[1] + 1,) * 2, np.uint8)) > 0
+    seeds = np.full(zc.shape, -1, dtype=np.int32)
+    seeds[far & ~near & valid] = 1
+    seeds[obj_seed] = 0
+    lab = propagate_labels(seeds, zc, None, rel_jump, max_cost=float(zc.size))
+    out[r0:r1, c0:c1] = lab == 0
+    return out
+
+
 class PointNetSegmenter:
     """Runs the PointNet on a frame and returns its object regions.
 

@@ -122,3 +122,28 @@ def test_a_region_reaching_outside_the_mask_is_not_joined() -> None:
     assert members == [()] and np.array_equal(joined, ious)
     with pytest.raises(InputError, match="join_inside"):
         fuse([det(mask)], [Region(best, 1, 1.0)], np.ones((48, 64), np.float32), K, join_inside=0.0)
+
+
+def test_a_mask_without_any_region_matches_the_depth_surface_it_lies_on() -> None:
+    # a box 1.5 m away in front of a wall at 3 m; the detector mask bleeds 2 px onto the wall
+    # and PointNet gave no region at all (it labelled the box background)
+    depth = np.full((48, 64), 3.0, np.float32)
+    depth[10:30, 20:40] = 1.5
+    mask = rect(8, 32, 18, 42)
+    from perception.pointnet import depth_region_of_mask
+
+    region = depth_region_of_mask(mask, depth)
+    assert (region == rect(10, 30, 20, 40)).all()  # the wall pixels of the mask go to the background
+    d = det(mask, "suitcase", 28)
+    assert fuse([d], [], depth, K, tau=0.6) == []  # the paper's fusion: no region, no match
+    (m,) = fuse([d], [], depth, K, tau=0.6, depth_fallback=True)
+    assert m.depth_only and m.region_index == -1 and m.iou == pytest.approx(400 / 576)
+    assert m.p_camera[2] == pytest.approx(1.5, abs=1e-3)
+    assert fuse([d], [], depth, K, tau=0.8, depth_fallback=True) == []  # the same tau applies
+    # a mask that overlaps a PointNet region is left to the regions
+    reg = Region(rect(10, 30, 20, 30), 10, 0.9)
+    assert all(not x.depth_only for x in fuse([d], [reg], depth, K, tau=0.1, depth_fallback=True))
+    # on a flat wall with no depth edge the region stops between the two seeds: about the mask
+    flat = np.full((48, 64), 2.0, np.float32)
+    on_wall = depth_region_of_mask(rect(10, 30, 20, 40), flat)
+    assert 0.8 < mask_iou(on_wall, rect(10, 30, 20, 40)) <= 1.0
