@@ -217,6 +217,9 @@ def run_trial(plan: TrialPlan, config: TrialConfig, cache: WorldCache,
     for key in ("heard", "target_label", "object_found", "nav_failure", "speech_end_ns"):
         bb.register_key(key=key, access=py_trees.common.Access.READ)
         values[key] = bb.get(key) if bb.exists(key) else None
+    # ask_again clears "heard" before it asks: the record keeps the last transcript any listen heard
+    heard_log = [b.last_heard for b in built.behaviours.values() if getattr(b, "last_heard", None)]
+    values["heard"] = values["heard"] or (max(heard_log)[1] if heard_log else None)
     goals: list[ObjectGoal] = [goal_of_object(space, o) for o in world.objects_of(plan.target_label)]
     end = trace.xy[-1] if trace.xy else plan.start[:2]
     ne = min(g.distance_m(*end) for g in goals) if goals else math.inf

@@ -97,6 +97,7 @@ class Listen(Skill):
 
     def setup(self, **kwargs: Any) -> None:
         super().setup(**kwargs)
+        self.last_heard: tuple[int, str] | None = None  # (run clock, transcript) of the last recognition
         if self.services is not None:
             self.stt = self.services.get("stt")
             self.sample_rate_hz = int(self.services.robot.microphone.sample_rate_hz)
@@ -155,6 +156,7 @@ class Listen(Skill):
         result = self.pending.result()
         self.pending = None
         text = result.text.strip()
+        self.last_heard = (now, text)  # what evaluation records (ask_again clears "heard")
         services.telemetry.publish("/speech/heard", Heard(text=text, confidence=result.confidence,
                                                           speech_end_ns=self.speech_end_ns), now)
         if not text:

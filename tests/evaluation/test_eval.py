@@ -65,6 +65,21 @@ def test_ray_backend_runs_the_same_trial(three_trials: tuple[Path, Any], model_c
     assert a == b
 
 
+def test_a_request_never_understood_keeps_what_was_heard(model_cache: dict[str, Any]) -> None:
+    """ask_again clears the blackboard's "heard" before each question; the record still says what
+    the robot heard last, so the failure is judged on it (speech: the object was not heard)."""
+    from evaluation.trials import TrialPlan, run_trial
+
+    cache = WorldCache()
+    cache.models = model_cache
+    world, _ = cache.world("apartment")
+    spawn = world.spawn_pose
+    plan = TrialPlan(0, 5, (spawn.x_m, spawn.y_m, spawn.yaw_rad), "tv", "What is the weather like today?")
+    record = run_trial(plan, TrialConfig(world="apartment", seed=5, max_duration_s=60.0), cache)
+    assert record.predicted_label is None and record.failure == "speech" and not record.success
+    assert record.heard and "weather" in record.heard.lower()
+
+
 def test_eval_rejects_bad_options(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["eval", "--trials", "0"]) == 2
     assert main(["eval", "--success-radius", "1.5"]) == 2
