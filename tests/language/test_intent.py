@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from language.intent import IntentClassifier, default_weights_path
-from semnav.errors import InputError, ModelError
+from semnav.errors import ConfigError, InputError, ModelError
 
 COMMANDS = [
     ("Hi robot, can you help me find my cellphone?", "cell phone"),
@@ -96,3 +96,39 @@ def test_alternatives_keep_the_most_confident_reading(classifier: IntentClassifi
     assert classifier.classify_alternatives(["what's the weather?"]).label is None
     with pytest.raises(InputError, match="at least one transcript"):
         classifier.classify_alternatives([])
+
+
+def test_alternatives_encode_each_distinct_reading_once(classifier: IntentClassifier) -> None:
+    batches: list[int] = []
+    hook = classifier.encoder.model.register_forward_hook(lambda m, args, kwargs, out: batches.append(
+        int(kwargs["input_ids"].shape[0])), with_kwargs=True)
+    try:
+        best = classifier.classify_alternatives(["take me to the fridge", "take me to the bridge",
+                                                 "take me to the fridge", "take me to the bridge"])
+    finally:
+        hook.remove()
+    assert batches == [2]
+    assert best.text == "take me to the fridge" and best.label == "refrigerator"
+    with pytest.raises(InputError, match="must be text"):
+        classifier.classify_alternatives(["take me to the fridge", ["not", "text"]])  # type: ignore[list-item]
+
+
+def test_classification_runs_on_its_own_thread_count_and_puts_torch_back(classifier: IntentClassifier) -> None:
+    import torch
+
+    seen: list[int] = []
+    hook = classifier.encoder.model.register_forward_hook(lambda *_: seen.append(torch.get_num_threads()))
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        two = IntentClassifier(classifier.encoder, classifier.head, classifier.threshold, threads=2)
+        assert two.classify("take me to the fridge").label == "refrigerator"
+        assert torch.get_num_threads() == 1  # put back after the call
+        untouched = IntentClassifier(classifier.encoder, classifier.head, classifier.threshold, threads=None)
+        untouched.classify("take me to the fridge")
+    finally:
+        hook.remove()
+        torch.set_num_threads(before)
+    assert seen == [2, 1]
+    with pytest.raises(ConfigError, match="threads must be a positive whole number"):
+        IntentClassifier(classifier.encoder, classifier.head, classifier.threshold, threads=0)
