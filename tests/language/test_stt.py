@@ -176,3 +176,75 @@ def test_streaming_recognizer_drops_a_guess_when_speech_resumes(whisper, voice: 
     assert rec.speculations >= 2  # one guess during the pause (dropped), one at the end
     with pytest.raises(ConfigError, match="must be below the endpointer's min_silence_ms"):
         StreamingRecognizer(whisper, Endpointer(rate, min_silence_ms=100.0), speculate_after_ms=150.0)
+
+
+class _Gated:
+    """The real whisper engine behind a gate: the first ``hold`` calls wait for ``gate`` (so the
+    order of guesses is fixed whatever the machine's speed); counts the recognitions run."""
+
+    def __init__(self, engine, hold: int) -> None:
+        import threading
+
+        self.engine, self.hold = engine, hold
+        self.gate = threading.Event()
+        self.calls = 0
+        self.type_name = engine.type_name
+
+    def transcribe(self, audio: np.ndarray, rate: int):
+        self.calls += 1
+        if self.calls <= self.hold:
+            assert self.gate.wait(timeout=60)
+        return self.engine.transcribe(audio, rate)
+
+
+def _phrases_with_pauses(voice: TextToSpeech, phrases: list[str]) -> tuple[np.ndarray, int]:
+    parts = [voice.synthesize(p, voice="en-us", rate_wpm=160) for p in phrases]
+    rate = parts[0][1]
+    pause = np.zeros(int(0.3 * rate), np.float32)  # longer than the guess delay, shorter than the end
+    trim = lambda a: a[: np.flatnonzero(np.abs(a) > 0.01)[-1] + 1]  # noqa: E731
+    pieces = [np.zeros(rate // 4, np.float32)]
+    for audio, _ in parts:
+        pieces += [trim(audio), pause]
+    return np.concatenate(pieces + [np.zeros(rate, np.float32)]), rate
+
+
+def test_a_stale_guess_that_has_not_started_is_never_run(whisper, voice: TextToSpeech) -> None:
+    from language.stt import StreamingRecognizer
+
+    stream, rate = _phrases_with_pauses(voice, ["take me", "to the", "refrigerator"])
+    engine = _Gated(whisper, hold=1)  # the first guess runs until the test lets it go
+    rec = StreamingRecognizer(engine, Endpointer(rate, min_silence_ms=400.0), speculate_after_ms=150.0, workers=1)
+    chunk = rate // 50
+    future = None
+    for start in range(0, stream.size, chunk):
+        future = rec.submit(stream[start:start + chunk])
+        if future is not None:
+            break
+    assert future is not None and rec.speculations == 3 and rec.dropped == 2
+    assert rec.cancelled == 1  # the second guess waited behind the first and was dropped before it ran
+    engine.gate.set()
+    heard = future.result(timeout=60)
+    rec.close()
+    assert engine.calls == 2  # the first (dropped while running) and the last
+    assert "refrigerator" in heard.text.lower()
+
+
+def test_with_two_workers_the_answer_does_not_wait_for_a_dropped_guess(whisper, voice: TextToSpeech) -> None:
+    from language.stt import StreamingRecognizer
+
+    stream, rate = _phrases_with_pauses(voice, ["take me to the", "refrigerator"])
+    engine = _Gated(whisper, hold=1)
+    rec = StreamingRecognizer(engine, Endpointer(rate, min_silence_ms=400.0), speculate_after_ms=150.0, workers=2)
+    chunk = rate // 50
+    future = None
+    for start in range(0, stream.size, chunk):
+        future = rec.submit(stream[start:start + chunk])
+        if future is not None:
+            break
+    assert future is not None and rec.dropped == 1 and rec.cancelled == 0
+    heard = future.result(timeout=60)  # while the dropped first guess is still held at the gate
+    assert not engine.gate.is_set() and "refrigerator" in heard.text.lower()
+    engine.gate.set()
+    rec.close()
+    with pytest.raises(ConfigError, match="workers must be between 1 and 8"):
+        StreamingRecognizer(whisper, Endpointer(rate), workers=0)
