@@ -479,7 +479,8 @@ def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, cell, group, nbx, nby, fx, f
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, fy, cx, cy, step, z_near, band,
-                width, height, R, origin, line, side_corner, rays, owner):  # pragma: no cover (compiled)
+                width, height, R, origin, line, side_corner, rays, samples, seg_ray,
+                seg_edge):  # pragma: no cover (compiled)
     """Blocks of the finest level split by one edge: their pixels outside a band along the edge
     are shaded in closed form from the patch on their side, and only the band is cast.
 
@@ -490,9 +491,12 @@ def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, 
     need an edge in the block, or cover that side's part of the block, lying behind that side's
     patch at the vertices of that part (its corners and the points where the band's border
     crosses the block's border) and so, both being planes, everywhere in it. A side without
-    corners is cast. The border points are not known yet: their rays go to ``rays`` (row ``k``
-    for the block ``owner[k] // 2`` and side ``owner[k] % 2``, 0 = the line's positive side)
-    for :func:`confirm_splits`. Qualifying blocks get flag 3, ``line[by, bx]`` = (a, b, c) with
+    corners is cast. The border points are not known yet: their rays go to ``rays`` for
+    :func:`confirm_splits`, ``samples[by, bx]`` listing the block's (2 x ray + side, 0 = the
+    line's positive side; -1 unused). A point on a border between two blocks split by the same
+    edge serves both (``seg_ray``, ``seg_edge``: per border segment, horizontal then vertical,
+    and side, the ray and the edge it was made for; -1 = none, reset here). Qualifying blocks get
+    flag 3, ``line[by, bx]`` = (a, b, c) with
     a u + b v + c the signed distance to the line in pixels, and ``side_corner[by, bx]`` = the
     corners (row-major over the corner grid) whose hits stand for the positive and the negative
     side, -1 for a side without corners. Returns how many rays."""
@@ -503,6 +507,8 @@ def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, 
     sv = np.empty(4)
     ss = np.empty(4)
     ci = np.empty(4, np.int64)
+    seg_ray[:] = -1
+    seg_edge[:] = -1
     for by in range(nby):
         for bx in range(nbx):
             e = cand[by, bx]
@@ -559,7 +565,7 @@ def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, 
                         ok = False
             if not ok or t_lo < 1.0 or t_hi > length - 1.0:
                 continue
-            start = n
+            m = 0
             for side in range(2):  # where the band's borders s = +band, -band cross the block's border
                 if (pos if side == 0 else neg) == -1:
                     continue  # no corner on this side: its pixels are cast
@@ -568,18 +574,30 @@ def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, 
                     k2 = (k + 1) % 4
                     da, db = ss[k] - target, ss[k2] - target
                     if (da > 0) != (db > 0):
-                        lam = da / (da - db)
-                        pu = su[k] + lam * (su[k2] - su[k])
-                        pv = sv[k] + lam * (sv[k2] - sv[k])
-                        dx, dy = (pu - cx) / fx, (pv - cy) / fy
-                        for c in range(3):
-                            rays[n, c] = origin[c]
-                            rays[n, 3 + c] = R[c, 0] * dx + R[c, 1] * dy + R[c, 2]
-                        owner[n] = (by * nbx + bx) * 2 + side
-                        n += 1
-            if (n - start) % 2:  # a border through a corner (cannot happen: corners are off the band)
-                n = start
+                        # the border segment: top, right, bottom, left (horizontal ones kind 0)
+                        kind = k % 2
+                        sy = by + (1 if k == 2 else 0)
+                        sx = bx + (1 if k == 1 else 0)
+                        r = seg_ray[kind, sy, sx, side]
+                        if r < 0 or seg_edge[kind, sy, sx, side] != e:
+                            lam = da / (da - db)
+                            pu = su[k] + lam * (su[k2] - su[k])
+                            pv = sv[k] + lam * (sv[k2] - sv[k])
+                            dx, dy = (pu - cx) / fx, (pv - cy) / fy
+                            for c in range(3):
+                                rays[n, c] = origin[c]
+                                rays[n, 3 + c] = R[c, 0] * dx + R[c, 1] * dy + R[c, 2]
+                            r = n
+                            n += 1
+                            seg_ray[kind, sy, sx, side] = r
+                            seg_edge[kind, sy, sx, side] = e
+                        if m < 4:
+                            samples[by, bx, m] = 2 * r + side
+                        m += 1
+            if m % 2 or m > 4:  # a border through a corner (cannot happen: corners are off the band)
                 continue
+            for j in range(m, 4):
+                samples[by, bx, j] = -1
             flags[by, bx] = 3
             line[by, bx, 0], line[by, bx, 1], line[by, bx, 2] = la, lb, lc
             side_corner[by, bx, 0], side_corner[by, bx, 1] = pos, neg
@@ -587,20 +605,25 @@ def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, 
 
 
 @numba.njit(cache=True, nogil=True)
-def confirm_splits(flags, side_corner, owner, r_gid, r_prim, c_gid, c_prim, offsets, tri_patch,
+def confirm_splits(flags, side_corner, samples, r_gid, r_prim, c_gid, c_prim, offsets, tri_patch,
                    invalid_id):  # pragma: no cover (compiled)
     """A split block whose band-border rays (:func:`plan_splits`) do not all hit their side's
     patch goes back to flag 1 (every pixel cast)."""
-    nbx = flags.shape[1]
-    for k in range(owner.shape[0]):
-        blk, side = owner[k] // 2, owner[k] % 2
-        by, bx = blk // nbx, blk % nbx
-        if flags[by, bx] != 3:
-            continue
-        j = side_corner[by, bx, side]
-        g = r_gid[k]
-        if g == invalid_id or tri_patch[offsets[g] + r_prim[k]] != tri_patch[offsets[c_gid[j]] + c_prim[j]]:
-            flags[by, bx] = 1
+    nby, nbx = flags.shape
+    for by in range(nby):
+        for bx in range(nbx):
+            if flags[by, bx] != 3:
+                continue
+            for m in range(4):
+                code = samples[by, bx, m]
+                if code < 0:
+                    break
+                k, side = code // 2, code % 2
+                j = side_corner[by, bx, side]
+                g = r_gid[k]
+                if g == invalid_id or tri_patch[offsets[g] + r_prim[k]] != tri_patch[offsets[c_gid[j]] + c_prim[j]]:
+                    flags[by, bx] = 1
+                    break
 
 
 @numba.njit(cache=True, nogil=True)

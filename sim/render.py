@@ -250,14 +250,16 @@ class Renderer:
         c_gid, c_prim = gid.ravel(), prim.ravel()
         line = self._work("split_line", (nby, nbx, 3), np.float64)
         side_corner = self._work("split_corner", (nby, nbx, 2), np.int64)
-        owner = self._work("split_owner", (4 * nby * nbx,), np.int64)
+        samples = self._work("split_samples", (nby, nbx, 4), np.int64)
+        seg_ray = self._work("split_seg_ray", (2, nby + 1, nbx + 1, 2), np.int64)
+        seg_edge = self._work("split_seg_edge", (2, nby + 1, nbx + 1, 2), np.int64)
         split_rays = self._work("split_rays", (4 * nby * nbx, 6), np.float32)
         m = kern.plan_splits(flags, cand, self._edges, cam, c_gid, c_prim, self._offsets, self._tri_patch, fx, fy, cx,
                              cy, s, _Z_NEAR_M, _SPLIT_BAND_PX, k.width, k.height, R, origin, line, side_corner,
-                             split_rays, owner)
+                             split_rays, samples, seg_ray, seg_edge)
         if m:
             res = self._scene.cast_rays(o3d.core.Tensor.from_numpy(split_rays[:m]), nthreads=self._nthreads)
-            kern.confirm_splits(flags, side_corner, owner[:m], res["geometry_ids"].numpy(),
+            kern.confirm_splits(flags, side_corner, samples, res["geometry_ids"].numpy(),
                                 res["primitive_ids"].numpy(), c_gid, c_prim, self._offsets, self._tri_patch, invalid)
             n_cast += m
         return (flags, c_gid, c_prim, t_hit.ravel(), uv.reshape(-1, 2), normal.reshape(-1, 3), line, side_corner,
