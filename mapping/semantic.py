@@ -108,7 +108,7 @@ class ObjectEntry:
             ``mean * (1 - 0.5 ** n)``, in [0, 1].
         first_seen_ns, last_seen_ns: stamps.
         misses: consecutive in-view frames that did not detect it.
-        extent_m: largest visible extent observed (m).
+        extent_m: confidence-weighted mean of the observed visible widths (m).
     """
 
     id: int
@@ -264,12 +264,13 @@ class SemanticMap:
                 self._next_id += 1
             w = o.confidence
             e.position = (e.position * e.weight + o.p_map * w) / (e.weight + w)
+            if o.extent_m > 0:  # confidence-weighted mean of the observed extents (one wide view does not rule)
+                e.extent_m = (e.extent_m * e.weight + o.extent_m * w) / (e.weight + w) if e.extent_m > 0 else o.extent_m
             e.weight += w
             e.n += 1
             e.conf_sum += o.confidence
             e.last_seen_ns = stamp_ns
             e.misses = 0
-            e.extent_m = max(e.extent_m, o.extent_m)
             matched.add(e.id)
             changed = True
         if all(x is not None for x in neg):
@@ -317,7 +318,7 @@ class SemanticMap:
             if e.label != label or e.id in exclude:
                 continue
             d = float(np.linalg.norm(e.position[:2] - p[:2]))
-            if d <= self.association_radius_m(max(e.extent_m, extent_m)) and d < best_d:
+            if d <= self.association_radius_m(e.extent_m or extent_m) and d < best_d:
                 best, best_d = e, d
         return best
 
@@ -381,13 +382,13 @@ class SemanticMap:
                         max(a.extent_m, b.extent_m)
                     ):
                         a.position = (a.position * a.weight + b.position * b.weight) / (a.weight + b.weight)
+                        a.extent_m = (a.extent_m * a.weight + b.extent_m * b.weight) / (a.weight + b.weight)
                         a.weight += b.weight
                         a.n += b.n
                         a.conf_sum += b.conf_sum
                         a.first_seen_ns = min(a.first_seen_ns, b.first_seen_ns)
                         a.last_seen_ns = max(a.last_seen_ns, b.last_seen_ns)
                         a.misses = min(a.misses, b.misses)
-                        a.extent_m = max(a.extent_m, b.extent_m)
                         del self._entries[b.id]
                         self._removed.append(b.id)
                         merged = changed = True

@@ -24,7 +24,8 @@ from perception.types import Detection, Region
 from robot.interface import CameraIntrinsics
 from semnav.errors import InputError
 
-__all__ = ["Match", "mask_iou", "iou_matrix", "match_masks", "join_regions", "robust_centroid", "fuse"]
+__all__ = ["Match", "mask_iou", "iou_matrix", "match_masks", "join_regions", "robust_centroid", "visible_width_m",
+           "fuse"]
 
 DEFAULT_TAU = 0.8
 
@@ -156,6 +157,17 @@ def robust_centroid(points: NDArray[np.floating], k_mad: float = 2.5) -> NDArray
     return pts[keep].mean(axis=0) if keep.any() else med
 
 
+def visible_width_m(points: NDArray[np.floating]) -> float:
+    """Width of the visible part of an object: the larger 5-95 % spread across the view ray.
+
+    Only the camera's x (right) and y (down) axes count: mask pixels that bleed onto the wall
+    behind an object spread the points along the ray (z) by metres, but across it hardly.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    spread = np.percentile(pts[:, :2], 95, axis=0) - np.percentile(pts[:, :2], 5, axis=0)
+    return float(spread.max())
+
+
 def fuse(
     detections: list[Detection],
     regions: list[Region],
@@ -208,7 +220,6 @@ def fuse(
         if vu.shape[0] < min_points:
             continue
         pts = backproject(depth, K, vu)
-        spread = np.percentile(pts, 95, axis=0) - np.percentile(pts, 5, axis=0)
-        out.append(Match(detections[i], j, iou, robust_centroid(pts), int(vu.shape[0]), float(spread.max()),
+        out.append(Match(detections[i], j, iou, robust_centroid(pts), int(vu.shape[0]), visible_width_m(pts),
                          joined[i], depth_only=j < 0))
     return sorted(out, key=lambda m: detections.index(m.detection))

@@ -56,7 +56,8 @@ class Observation:
         mask: (H, W) bool, the detector mask.
         box: (4,) x0, y0, x1, y1 pixels.
         iou: IoU of the detector mask with the matched depth region.
-        extent_m: rough size of the visible part (largest spread of the matched points, m).
+        extent_m: width of the visible part: the larger 5-95 % spread of the matched points across
+            the view ray (camera x or y, m; :func:`perception.fusion.visible_width_m`).
     """
 
     label: str

@@ -235,3 +235,15 @@ def test_duplicates_of_a_large_object_merge_within_a_grown_radius() -> None:
     small = SemanticMap(SemanticMapParams(min_observations=1))
     small.update([_sized("cup", 1.0, 0.0, 0.1), _sized("cup", 1.5, 0.0, 0.1)], 0)
     assert len(small.entries("cup")) == 2
+
+
+def test_one_wide_view_does_not_make_an_entry_large() -> None:
+    d = SemanticMap(SemanticMapParams(min_observations=1))
+    for k in range(4):
+        d.update([_sized("tv", 2.0, 0.0, 0.8)], k)
+    d.update([_sized("tv", 2.0, 0.0, 3.8)], 5)  # the mask bled over a bookshelf once
+    (e,) = d.entries("tv")
+    assert e.extent_m == pytest.approx((4 * 0.8 + 3.8) / 5)
+    assert d.association_radius_m(e.extent_m) < 1.0
+    d.update([_sized("tv", 3.2, 0.0, 0.8)], 6)  # a second tv 1.2 m away stays its own entry
+    assert len(d.entries("tv")) == 2

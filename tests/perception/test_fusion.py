@@ -147,3 +147,15 @@ def test_a_mask_without_any_region_matches_the_depth_surface_it_lies_on() -> Non
     flat = np.full((48, 64), 2.0, np.float32)
     on_wall = depth_region_of_mask(rect(10, 30, 20, 40), flat)
     assert 0.8 < mask_iou(on_wall, rect(10, 30, 20, 40)) <= 1.0
+
+
+def test_the_visible_width_ignores_points_spread_along_the_view_ray() -> None:
+    rng = np.random.default_rng(3)
+    obj = np.column_stack([rng.uniform(-0.2, 0.2, 500), rng.uniform(-0.1, 0.1, 500), rng.normal(2.0, 0.01, 500)])
+    wall = np.column_stack([rng.uniform(-0.2, 0.2, 150), rng.uniform(-0.1, 0.1, 150), np.full(150, 4.5)])
+    from perception.fusion import visible_width_m
+
+    w = visible_width_m(np.vstack([obj, wall]))
+    assert 0.3 < w < 0.42  # 0.4 m wide; the wall 2.5 m behind would make the 3-D spread 2.5 m
+    full = np.percentile(np.vstack([obj, wall]), 95, axis=0) - np.percentile(np.vstack([obj, wall]), 5, axis=0)
+    assert full.max() > 2.0
