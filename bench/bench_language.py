@@ -3,8 +3,10 @@
 Run: ``nice .venv/bin/python bench/bench_language.py [--commands 200] [--spoken 24] [--realtime 12]``
 
 Figures printed:
-* intent classifier latency per command (median, p95), one command at a time, against the
-  keyword baseline (its peer) in the same run; goal <= 15 ms median;
+* intent classifier latency per command (median, p95), one command at a time, on the
+  runtime's thread count (``--intent-threads``, 2 by default) and on one thread, the two
+  alternating command by command, against the keyword baseline (its peer) in the same run;
+  goal <= 15 ms median;
 * Whisper tiny.en (int8) real-time factor on espeak-ng speech: the default speech window
   against faster-whisper's own 30 s window (the peer), without the vocabulary prompt and
   greedy (word error rate and label accuracy of each); goal <= 0.3;
@@ -28,6 +30,8 @@ os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 
 import numpy as np  # noqa: E402
 
+from language.intent import DEFAULT_THREADS  # noqa: E402
+
 
 def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q))
@@ -39,7 +43,12 @@ def main() -> None:
     parser.add_argument("--spoken", type=int, default=24, help="synthesized commands for STT figures")
     parser.add_argument("--realtime", type=int, default=12, help="utterances streamed in real time")
     parser.add_argument("--threads", type=int, default=2, help="whisper CPU threads")
-    parser.add_argument("--intent-threads", type=int, default=1, help="torch threads for the classifier")
+    parser.add_argument("--stt-workers", type=int, default=1,
+                        help="whisper recognitions at once (StreamingRecognizer workers) in the response-time runs")
+    parser.add_argument("--speculate-ms", type=float, default=None,
+                        help="silence before the speculative recognition starts (default: StreamingRecognizer's)")
+    parser.add_argument("--intent-threads", type=int, default=DEFAULT_THREADS,
+                        help="torch threads for the classifier (the runtime's default); one thread is timed too")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--alternatives", type=int, default=5,
                         help="also time the n-best path: whisper's K best transcripts, the most confident label")
@@ -54,34 +63,39 @@ def main() -> None:
     from language.tts import TextToSpeech
     from language.vocabulary import KeywordMatcher
 
-    torch.set_num_threads(args.intent_threads)
+    torch.set_num_threads(1)  # what the rest of the process (perception) sets; the classifier sets its own
     print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} CPUs, torch threads {torch.get_num_threads()}, load average "
-          f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}")
+          f"{os.cpu_count()} CPUs, load average {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
 
     rng = np.random.default_rng(args.seed)
     texts = [e.text for e in heldout_set(rng, per_class=3, negative_count=20)][: args.commands]
     clf = IntentClassifier.load(num_threads=args.intent_threads)
+    one = IntentClassifier(clf.encoder, clf.head, clf.threshold, threads=1)
     for t in texts[:10]:
         clf.classify(t)
-    # Wall time, and this thread's CPU time: with one torch thread the latter is the compute a
-    # command costs, whatever else the shared machine runs (wall time adds waiting for a core).
-    lat, cpu = [], []
+        one.classify(t)
+    # The two thread counts alternate command by command, so both see the same machine. Wall
+    # time, and CPU time (process: with two threads it includes the second thread's work).
+    timed: dict[int, tuple[list[float], list[float]]] = {args.intent_threads: ([], []), 1: ([], [])}
     for t in texts:
-        t0, c0 = time.perf_counter(), time.thread_time()
-        clf.classify(t)
-        lat.append(1000 * (time.perf_counter() - t0))
-        cpu.append(1000 * (time.thread_time() - c0))
+        for c in (clf, one) if args.intent_threads != 1 else (clf,):
+            t0, c0 = time.perf_counter(), time.process_time()
+            c.classify(t)
+            timed[c.threads or 1][0].append(1000 * (time.perf_counter() - t0))
+            timed[c.threads or 1][1].append(1000 * (time.process_time() - c0))
     matcher = KeywordMatcher()
     kw = []
     for t in texts:
         t0 = time.perf_counter()
         matcher.match(t)
         kw.append(1000 * (time.perf_counter() - t0))
-    print(f"intent latency over {len(texts)} commands: median {statistics.median(lat):.1f} ms, "
-          f"p95 {_pct(lat, 95):.1f} ms (goal <= 15 ms median), CPU time median {statistics.median(cpu):.1f} ms "
-          f"p95 {_pct(cpu, 95):.1f} ms, torch threads {torch.get_num_threads()}; keyword baseline median "
-          f"{statistics.median(kw):.3f} ms, p95 {_pct(kw, 95):.3f} ms")
+    for threads, (lat, cpu) in timed.items():
+        role = "the runtime's" if threads == args.intent_threads else "for comparison"
+        print(f"intent latency over {len(texts)} commands, {threads} torch thread(s) ({role}): median "
+              f"{statistics.median(lat):.1f} ms, p95 {_pct(lat, 95):.1f} ms (goal <= 15 ms median), CPU time "
+              f"median {statistics.median(cpu):.1f} ms p95 {_pct(cpu, 95):.1f} ms")
+    print(f"keyword baseline: median {statistics.median(kw):.3f} ms, p95 {_pct(kw, 95):.3f} ms; load average "
+          f"{os.getloadavg()[0]:.1f}")
 
     clean = heldout_set(np.random.default_rng(args.seed + 1), per_class=1, negative_count=10, speech_noise=0.0)
     pick = np.random.default_rng(args.seed + 2).choice(len(clean), size=min(args.spoken, len(clean)), replace=False)
@@ -99,7 +113,8 @@ def main() -> None:
                {"window": "full"}), ("speech window, no prompt", {"initial_prompt": ""}),
                ("speech window, greedy", {"beam_size": 1}))
     for label, options in engines:
-        stt = WhisperSpeechToText(cpu_threads=args.threads, **options)
+        stt = WhisperSpeechToText(cpu_threads=args.threads, num_workers=args.stt_workers if not options else 1,
+                                  **options)
         stt.transcribe(*audio[0])
         c0 = time.process_time()
         heard = [stt.transcribe(a, sr) for a, sr in audio]
@@ -117,7 +132,8 @@ def main() -> None:
             main_stt = stt
     nbest_stt = None
     if args.alternatives > 1:
-        nbest_stt = WhisperSpeechToText(cpu_threads=args.threads, alternatives=args.alternatives)
+        nbest_stt = WhisperSpeechToText(cpu_threads=args.threads, num_workers=args.stt_workers,
+                                        alternatives=args.alternatives)
         nbest_stt.transcribe(*audio[0])
         heard = [nbest_stt.transcribe(a, sr) for a, sr in audio]
         t0 = time.perf_counter()
@@ -131,21 +147,24 @@ def main() -> None:
 
     # Response time, with audio arriving in real time (20 ms chunks, paced by the wall clock):
     # plain = wait for the endpointer, then recognise; speculative = StreamingRecognizer.
+    speculate = {} if args.speculate_ms is None else {"speculate_after_ms": args.speculate_ms}
     modes = [("endpointer then recognise", False, main_stt), ("speculative (StreamingRecognizer)", True, main_stt)]
     if nbest_stt is not None:
         modes.append((f"speculative, {args.alternatives} best transcripts", True, nbest_stt))
-    for label, speculate, engine in modes:
-        responses, ep_delays, decodes = [], [], []
-        for a, sr in audio[: args.realtime]:
+    for label, speculative, engine in modes:
+        responses, ep_delays, decodes, right, dropped, cancelled = [], [], [], [], [], []
+        settings = ""
+        for (a, sr), e in zip(audio[: args.realtime], spoken, strict=False):
             stream = np.concatenate([np.zeros(sr // 4, np.float32), a, np.zeros(2 * sr, np.float32)])
             voiced = np.flatnonzero(np.abs(a) > 0.01)
             speech_end_s = (sr // 4 + voiced[-1]) / sr
             ep = Endpointer(sr)
-            rec = StreamingRecognizer(engine, ep) if speculate else None
+            rec = StreamingRecognizer(engine, ep, **speculate) if speculative else None
+            if rec is not None:
+                settings = f", speculation after {rec.speculate_after_ms:.0f} ms, {rec.workers} worker(s)"
             chunk = sr // 50
             t0 = time.perf_counter()
-            text = None
-            texts: list[str] = []
+            heard = None
             for start in range(0, stream.size, chunk):
                 due = t0 + (start + chunk) / sr
                 time.sleep(max(0.0, due - time.perf_counter()))
@@ -153,31 +172,31 @@ def main() -> None:
                 if rec is not None:
                     heard = rec.feed(piece)
                     if heard is not None:
-                        text = heard.text
-                        texts = [t for t, _ in heard.alternatives]
-                        decodes.append(heard.decode_s)
                         break
                 elif ep.feed(piece):
                     ep_delays.append((start + chunk) / sr - speech_end_s)
                     heard = main_stt.transcribe(ep.utterance(), 16000)
-                    text = heard.text
-                    decodes.append(heard.decode_s)
                     break
-            if text is None:
-                continue
-            if len(texts) > 1:
-                clf.classify_alternatives(texts)
-            else:
-                clf.classify(text)
-            responses.append(time.perf_counter() - (t0 + speech_end_s))
+            if heard is not None:
+                texts = [t for t, _ in heard.alternatives]
+                result = clf.classify_alternatives(texts) if len(texts) > 1 else clf.classify(heard.text)
+                responses.append(time.perf_counter() - (t0 + speech_end_s))
+                decodes.append(heard.decode_s)
+                right.append(result.label == e.label)
             if rec is not None:
-                rec.close()
+                rec.close()  # waits for a dropped guess still running, outside the timing
+                dropped.append(rec.dropped)
+                cancelled.append(rec.cancelled)
         extra = f", end-of-speech detection median {statistics.median(ep_delays):.2f} s" if ep_delays else ""
         extra += (f", recognition wall time median {statistics.median(decodes):.2f} s, endpointer silence "
-                  f"{Endpointer(16000).min_silence_ms:.0f} ms, load average {os.getloadavg()[0]:.1f}")
+                  f"{Endpointer(16000).min_silence_ms:.0f} ms{settings}")
+        if dropped:
+            extra += (f", guesses dropped (speech resumed) {np.mean(dropped):.2f} per utterance, "
+                      f"{np.mean(cancelled):.2f} of them before they ran")
         print(f"response time end of speech -> label, {label}, {len(responses)} utterances in real time: "
               f"median {statistics.median(responses):.2f} s, p95 {_pct(responses, 95):.2f} s "
-              f"(goal <= 0.5 s; paper 5.54 s){extra}")
+              f"(goal <= 0.5 s; paper 5.54 s), labels right {sum(right)}/{len(right)}{extra}, "
+              f"load average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
