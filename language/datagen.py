@@ -308,6 +308,7 @@ def generate(
     speech_noise: float = 0.3,
     confusions: Mapping[str, Mapping[str, int]] | None = None,
     confusion_rate: float = 0.0,
+    confusion_rng: np.random.Generator | None = None,
 ) -> list[Example]:
     """``per_class`` commands for each COCO class plus ``negative_count`` with no object.
 
@@ -315,7 +316,9 @@ def generate(
     uniformly; ``speech_noise`` is the share of commands given recogniser-like errors.
     With ``confusions`` (object phrase -> {heard instead: count}), a ``confusion_rate``
     share of the commands whose object phrase is in the table say what the recogniser
-    heard instead (the label stays the spoken object's). The result is shuffled with ``rng``.
+    heard instead (the label stays the spoken object's). Those draws come from
+    ``confusion_rng`` when given, so ``rng`` then makes exactly the commands it makes
+    without a table, and only the misheard phrases differ. The result is shuffled with ``rng``.
     """
     if not 0.0 <= confusion_rate <= 1.0:
         raise ValueError(f"confusion_rate must be between 0 and 1, got {confusion_rate}")
@@ -324,11 +327,19 @@ def generate(
         words = OBJECT_WORDS[label]
         for i in range(per_class):
             word = words[i % len(words)] if i < 2 * len(words) else words[int(rng.integers(len(words)))]
-            if confusions and confusion_rate > 0 and confusions.get(word) and rng.random() < confusion_rate:
-                word = _misheard(word, confusions, rng)
+            heard = None
+            if confusions and confusion_rate > 0 and confusions.get(word):
+                crng = rng if confusion_rng is None else confusion_rng
+                if crng.random() < confusion_rate:
+                    heard = _misheard(word, confusions, crng)
             template = templates[int(rng.integers(len(templates)))]
-            core = _fill(template, word, rng, label)
-            examples.append(Example(_dress(core, rng, speech_noise), label, template))
+            state = rng.bit_generator.state
+            text = _dress(_fill(template, word, rng, label), rng, speech_noise)
+            if heard is not None:  # the same command around the misheard phrase; rng moves on as without it
+                twin = np.random.Generator(type(rng.bit_generator)())
+                twin.bit_generator.state = state
+                text = _dress(_fill(template, heard, twin, label), twin, speech_noise)
+            examples.append(Example(text, label, template))
     for _ in range(negative_count):
         template = negatives[int(rng.integers(len(negatives)))]
         core = _fill(template, "", rng, None)
@@ -343,10 +354,11 @@ def training_set(
     negative_count: int = 1500,
     confusions: Mapping[str, Mapping[str, int]] | None = None,
     confusion_rate: float = 0.0,
+    confusion_rng: np.random.Generator | None = None,
 ) -> list[Example]:
     """Commands from the training templates only (optionally with mined recogniser confusions)."""
     return generate(TRAIN_TEMPLATES, TRAIN_NEGATIVES, per_class, negative_count, rng,
-                    confusions=confusions, confusion_rate=confusion_rate)
+                    confusions=confusions, confusion_rate=confusion_rate, confusion_rng=confusion_rng)
 
 
 def heldout_set(

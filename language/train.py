@@ -201,10 +201,13 @@ def train_intent(
     rng = np.random.default_rng(config.seed)
     torch.manual_seed(config.seed)
     if examples is None:
+        # the misheard phrases are drawn apart, so the commands and batch order are those of no table
         examples = training_set(rng, per_class=config.per_class, negative_count=config.negatives,
-                                confusions=confusions, confusion_rate=config.confusion_rate)
+                                confusions=confusions, confusion_rate=config.confusion_rate,
+                                confusion_rng=np.random.default_rng(config.seed + 3000))
     dev = training_set(np.random.default_rng(config.seed + 1000), config.dev_per_class, config.dev_negatives,
-                       confusions=confusions, confusion_rate=config.confusion_rate)
+                       confusions=confusions, confusion_rate=config.confusion_rate,
+                       confusion_rng=np.random.default_rng(config.seed + 4000))
     if spoken:
         heard = spoken_examples(spoken)
         order = np.random.default_rng(config.seed + 2000).permutation(len(heard))

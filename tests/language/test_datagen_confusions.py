@@ -109,6 +109,15 @@ def test_generator_says_what_was_heard_seeded() -> None:
     plain = training_set(np.random.default_rng(2), per_class=3, negative_count=10)
     assert training_set(np.random.default_rng(2), 3, 10, confusions=table, confusion_rate=0.0) == plain
     assert training_set(np.random.default_rng(2), 3, 10, confusions=None, confusion_rate=0.5) == plain
+    # drawn from their own generator, the misheard phrases leave every other command as without a table
+    table = {"vase": {"maze": 1}, "sedan": {"sit down": 1}}
+    apart = training_set(np.random.default_rng(2), 20, 10, confusions=table, confusion_rate=1.0,
+                         confusion_rng=np.random.default_rng(9))
+    base = training_set(np.random.default_rng(2), 20, 10)
+    assert [(e.label, e.template) for e in apart] == [(e.label, e.template) for e in base]
+    changed = [(a.text, b.text) for a, b in zip(apart, base, strict=True) if a != b]
+    assert changed and all(a.label in ("vase", "car") for a, b in zip(apart, base, strict=True) if a != b)
+    assert all("vase" in b.lower() or "sedan" in b.lower() for _, b in changed)
     with pytest.raises(ValueError, match="confusion_rate must be between 0 and 1"):
         generate(TRAIN_TEMPLATES, TRAIN_NEGATIVES, 1, 0, np.random.default_rng(0), confusion_rate=1.5)
 
