@@ -757,13 +757,17 @@ class StreamingRecognizer:
         stt: the engine.
         endpointer: decides when the utterance has ended.
         speculate_after_ms: silence after which recognition starts (below the
-            endpointer's ``min_silence_ms``); 96 ms is three Silero frames.
+            endpointer's ``min_silence_ms``); 64 ms is two Silero frames. On the 200
+            synthesized commands of ``semnav eval intent --speech 200`` (seed 0, whisper's 5
+            best) the guess at 64 ms named the right object as often as the one at 96 ms
+            (seed 0: 84.5 % both; seed 1: 89.5 % against 89.0 %), the one at 32 ms less
+            often (seed 0: 82.0 %; it lacks the tail of the last sound).
         workers: guesses that may run at once (a dropped one still running need not delay
             the next); None: the engine's ``num_workers`` (1 if it has none). More than the
             engine runs at once only queues them inside it.
     """
 
-    def __init__(self, stt: SpeechToText, endpointer: Endpointer, speculate_after_ms: float = 96.0,
+    def __init__(self, stt: SpeechToText, endpointer: Endpointer, speculate_after_ms: float = 64.0,
                  workers: int | None = None) -> None:
         if speculate_after_ms >= endpointer.min_silence_ms:
             raise ConfigError(

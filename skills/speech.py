@@ -77,7 +77,7 @@ class Listen(Skill):
         vad: Literal["silero", "energy"] = Field("silero", description="end-of-speech detector")
         min_silence_ms: float = Field(300.0, ge=50.0, le=5000.0, description="silence that ends the request")
         speculate_after_ms: float = Field(
-            96.0, ge=0.0, le=5000.0,
+            64.0, ge=0.0, le=5000.0,
             description="real time only: start recognising after this much silence, before the end is certain "
                         "(0: wait for the end)")
         alternatives: int = Field(
