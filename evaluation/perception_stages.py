@@ -275,8 +275,8 @@ def _score_table(objs: dict[int, Any], stages: dict[int, ObjectStages], near_ids
 
 def format_table(run: StageRun) -> list[list[str]]:
     """Rows of the stage table (header first) for printing or Markdown."""
-    rows = [["object", "label", "sight", "cut", "det", "wrong (labels)", "iou", "mask", "region", "fused", "err m", "D max n",
-             "forgot", "in D", "lost at"]]
+    rows = [["object", "label", "sight", "cut", "det", "wrong (labels)", "iou", "mask", "region", "fused", "err m",
+             "D max n", "forgot", "in D", "lost at"]]
     for o in run.objects:
         r = o.row()
         wl = ", ".join(f"{k} {v}" for k, v in sorted(o.wrong_labels.items(), key=lambda t: -t[1])[:2])
@@ -335,7 +335,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stride", type=int, default=1, help="use every k-th frame (1: all)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--param", action="append", default=[], help="SemanticMapParams override KEY=VALUE")
-    ap.add_argument("--tau", type=float, default=None, help="fusion IoU threshold (default: PerceptionParams')")
+    ap.add_argument("--tau", type=float, default=None,
+                    help="fusion IoU threshold (default: the robot's, skills.runtime.FUSION_TAU)")
     ap.add_argument("--depth-fallback", choices=("on", "off"), default=None,
                     help="PerceptionParams.depth_fallback (default: the pipeline's)")
     args = ap.parse_args(argv)
@@ -347,7 +348,9 @@ def main(argv: list[str] | None = None) -> int:
         with Progress(TextColumn("replaying tour frames"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                       console=console) as bar:
             task = bar.add_task("frames", total=None)
-            over: dict[str, Any] = {} if args.tau is None else {"tau": args.tau}
+            from skills.runtime import FUSION_TAU
+
+            over: dict[str, Any] = {"tau": FUSION_TAU if args.tau is None else args.tau}
             if args.depth_fallback is not None:
                 over["depth_fallback"] = args.depth_fallback == "on"
             pp = PerceptionParams(**over)

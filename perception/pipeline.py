@@ -39,11 +39,11 @@ class PerceptionParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     tau: float = Field(
-        0.6,
+        0.8,
         ge=0.0,
         lt=1.0,
-        description="IoU a mask and a depth region must exceed to match (the paper's 0.8 is "
-        "perception.fusion.DEFAULT_TAU; 0.6 was chosen on the built-in apartment's tour, docs/perception.md)",
+        description="IoU a mask and a depth region must exceed to match (the paper's 0.8; the robot's "
+        "runtime sets skills.runtime.FUSION_TAU = 0.6, chosen on the built-in apartment's tour, docs/perception.md)",
     )
     conf_thr: float = Field(0.35, ge=0.0, le=1.0, description="minimum detector score")
     min_points: int = Field(20, ge=1, description="minimum depth points in mask & region")

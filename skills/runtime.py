@@ -65,6 +65,11 @@ SPEECH_START_S = 0.5
 
 #: how many of Whisper's best transcripts the speech service returns (trees/mission.yaml reads 5)
 STT_ALTERNATIVES = 5
+
+#: fusion IoU threshold the robot runs with (``PerceptionParams.tau``; the paper's and the
+#: library's default is 0.8): 0.6 gave the better D on the built-in apartment's tour replay
+#: (precision / recall 0.48 / 0.41 against 0.45 / 0.19 at 0.8; docs/perception.md)
+FUSION_TAU = 0.6
 SIM_CAMERA_HZ = 3.0
 """Frame rate of the simulated D435i in missions (each frame is ray-cast on the CPU)."""
 
@@ -249,9 +254,9 @@ def register_factories(services: Any, maps: MapFiles, *, touring: bool, model_ca
         return TextToSpeech(speak_aloud=not services.clock.is_simulated)
 
     def perception(_: Any) -> Any:
-        from perception.pipeline import Perception
+        from perception.pipeline import Perception, PerceptionParams
 
-        return _cached(cache, "perception", Perception.load_default)
+        return _cached(cache, "perception", lambda: Perception.load_default(PerceptionParams(tau=FUSION_TAU)))
 
     def semantic_map(s: Any) -> Any:
         from mapping.semantic import SemanticMap
