@@ -128,7 +128,8 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
                    help="misheard object phrases from 'semnav train confusions' (default: the committed "
                         "language/data/stt_confusions.json; 'none': no mined confusions)")
     p.add_argument("--confusion-rate", type=float, default=d.confusion_rate,
-                   help="share of generated commands whose object phrase is replaced by a misheard one")
+                   help="share of generated commands whose object phrase (if in the table) is replaced by a misheard "
+                        "one (default 0: the shipped head; 0.25 was tried, see docs/language.md)")
 
 
 def _run_train(args: argparse.Namespace) -> int:

@@ -55,7 +55,7 @@ class TrainConfig:
     max_tokens: int = 48
     spoken_dev_share: float = 0.1
     spoken_repeat: int = 1
-    confusion_rate: float = 0.25
+    confusion_rate: float = 0.0  # 0.25 with the mined table was tried, not shipped (docs/language.md)
 
 
 @dataclass(frozen=True)
@@ -257,8 +257,9 @@ def train_intent(
     meta["encoder"] = encoder.path.name
     meta["spoken_commands"] = len(spoken)
     meta["spoken_file"] = spoken_name
-    meta["confusions_file"] = confusions_name if confusions else ""
-    meta["confusion_phrases"] = len(confusions) if confusions else 0
+    used = bool(confusions) and config.confusion_rate > 0
+    meta["confusions_file"] = confusions_name if used else ""
+    meta["confusion_phrases"] = len(confusions) if used and confusions else 0
     save_head(out_path, head, threshold, meta)
     log.info("wrote %s (threshold %.2f, development accuracy %.4f)", out_path, threshold, dev_acc)
     return TrainReport(len(examples) + len(spoken_train), config.epochs, final_loss, dev_acc, threshold, encode_s,
