@@ -4,7 +4,7 @@ Run: ``nice .venv/bin/python bench/bench_language.py [--commands 200] [--spoken 
 
 Figures printed:
 * intent classifier latency per command (median, p95), one command at a time, on the
-  runtime's thread count (``--intent-threads``, 2 by default) and on one thread, the two
+  runtime's thread count (``--intent-threads``, 1 by default) and on one thread, the two
   alternating command by command, against the keyword baseline (its peer) in the same run;
   goal <= 15 ms median;
 * Whisper tiny.en (int8) real-time factor on espeak-ng speech: the default speech window

@@ -50,9 +50,11 @@ MAX_TEXT_CHARS = 1000
 
 WEIGHTS_FILE = "intent_textcnn.safetensors"
 
-DEFAULT_THREADS = 2
-"""torch threads a classification runs on: the robot's two cores (median 7 ms a command against
-12-17 ms on one, bench/bench_language.py; docs/language.md)."""
+DEFAULT_THREADS = 1
+"""torch threads a classification runs on. One: on a quiet 2-core machine two threads are a little
+faster (median 12.2-14.5 ms against 13.7-19.4 ms, bench/bench_language.py), but whenever the cores
+are shared (the robot's perception and speech run beside it) the second thread waits at every
+barrier and a classification took 0.1-1 s against 26-98 ms on one (docs/language.md)."""
 
 
 @dataclass(frozen=True)
