@@ -401,6 +401,23 @@ def _outcode(x, y, z, fx, fy, cx, cy, lo_u, hi_u, lo_v, hi_v, z_near):  # pragma
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _project_edge(cam, a, b, z_near, fx, fy, cx, cy):  # pragma: no cover (compiled)
+    """The image of edge (a, b) (camera-frame vertices ``cam``), clipped ``z_near`` in front of the
+    camera: (in front at all, ua, va, za, ub, vb, zb)."""
+    xa, ya, za = cam[a, 0], cam[a, 1], cam[a, 2]
+    xb, yb, zb = cam[b, 0], cam[b, 1], cam[b, 2]
+    if za < z_near and zb < z_near:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if za < z_near:
+        s = (z_near - za) / (zb - za)
+        xa, ya, za = xa + s * (xb - xa), ya + s * (yb - ya), z_near
+    elif zb < z_near:
+        s = (z_near - zb) / (za - zb)
+        xb, yb, zb = xb + s * (xa - xb), yb + s * (ya - yb), z_near
+    return True, fx * xa / za + cx, fy * ya / za + cy, za, fx * xb / zb + cx, fy * yb / zb + cy, zb
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, cell, group, nbx, nby, fx, fy, cx, cy, step, z_near, r, lo_u,
                 hi_u, lo_v, hi_v, flags, cand):  # pragma: no cover (compiled)
     """Flag the blocks that edges ``e_lo:e_hi`` pass through in front of the blocks' corner hits
@@ -411,18 +428,9 @@ def _flag_edges(edges, e_lo, e_hi, cam, code, bmax, cell, group, nbx, nby, fx, f
         a, b = edges[e, 0], edges[e, 1]
         if code[a] & code[b]:
             continue  # both ends outside the same side of the view
-        xa, ya, za = cam[a, 0], cam[a, 1], cam[a, 2]
-        xb, yb, zb = cam[b, 0], cam[b, 1], cam[b, 2]
-        if za < z_near and zb < z_near:
+        ok, ua, va, za, ub, vb, zb = _project_edge(cam, a, b, z_near, fx, fy, cx, cy)
+        if not ok:
             continue
-        if za < z_near:
-            s = (z_near - za) / (zb - za)
-            xa, ya, za = xa + s * (xb - xa), ya + s * (yb - ya), z_near
-        elif zb < z_near:
-            s = (z_near - zb) / (za - zb)
-            xb, yb, zb = xb + s * (xa - xb), yb + s * (ya - yb), z_near
-        ua, va = fx * xa / za + cx, fy * ya / za + cy
-        ub, vb = fx * xb / zb + cx, fy * yb / zb + cy
         du, dv = ub - ua, vb - va
         t0, t1 = 0.0, 1.0  # Liang-Barsky clip to the block grid
         ok = True
@@ -517,19 +525,9 @@ def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, 
             u0, v0 = float(bx * step), float(by * step)
             if u0 >= width or v0 >= height:
                 continue
-            a, b = edges[e, 0], edges[e, 1]
-            xa, ya, za = cam[a, 0], cam[a, 1], cam[a, 2]
-            xb, yb, zb = cam[b, 0], cam[b, 1], cam[b, 2]
-            if za < z_near and zb < z_near:
+            ok, ua, va, _, ub, vb, _ = _project_edge(cam, edges[e, 0], edges[e, 1], z_near, fx, fy, cx, cy)
+            if not ok:
                 continue
-            if za < z_near:
-                t = (z_near - za) / (zb - za)
-                xa, ya, za = xa + t * (xb - xa), ya + t * (yb - ya), z_near
-            elif zb < z_near:
-                t = (z_near - zb) / (za - zb)
-                xb, yb, zb = xb + t * (xa - xb), yb + t * (ya - yb), z_near
-            ua, va = fx * xa / za + cx, fy * ya / za + cy
-            ub, vb = fx * xb / zb + cx, fy * yb / zb + cy
             length = np.hypot(ub - ua, vb - va)
             if not length > 1e-9:
                 continue
