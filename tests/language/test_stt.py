@@ -208,18 +208,23 @@ def _phrases_with_pauses(voice: TextToSpeech, phrases: list[str]) -> tuple[np.nd
     return np.concatenate(pieces + [np.zeros(rate, np.float32)]), rate
 
 
+def _stream_until_answer(rec, stream, rate):
+    """Feed ``stream`` in 20 ms chunks until the recogniser hands back its answer's future."""
+    chunk = rate // 50
+    for start in range(0, stream.size, chunk):
+        future = rec.submit(stream[start:start + chunk])
+        if future is not None:
+            return future
+    return None
+
+
 def test_a_stale_guess_that_has_not_started_is_never_run(whisper, voice: TextToSpeech) -> None:
     from language.stt import StreamingRecognizer
 
     stream, rate = _phrases_with_pauses(voice, ["take me", "to the", "refrigerator"])
     engine = _Gated(whisper, hold=1)  # the first guess runs until the test lets it go
     rec = StreamingRecognizer(engine, Endpointer(rate, min_silence_ms=400.0), speculate_after_ms=150.0, workers=1)
-    chunk = rate // 50
-    future = None
-    for start in range(0, stream.size, chunk):
-        future = rec.submit(stream[start:start + chunk])
-        if future is not None:
-            break
+    future = _stream_until_answer(rec, stream, rate)
     assert future is not None and rec.speculations == 3 and rec.dropped == 2
     assert rec.cancelled == 1  # the second guess waited behind the first and was dropped before it ran
     engine.gate.set()
@@ -235,12 +240,7 @@ def test_with_two_workers_the_answer_does_not_wait_for_a_dropped_guess(whisper, 
     stream, rate = _phrases_with_pauses(voice, ["take me to the", "refrigerator"])
     engine = _Gated(whisper, hold=1)
     rec = StreamingRecognizer(engine, Endpointer(rate, min_silence_ms=400.0), speculate_after_ms=150.0, workers=2)
-    chunk = rate // 50
-    future = None
-    for start in range(0, stream.size, chunk):
-        future = rec.submit(stream[start:start + chunk])
-        if future is not None:
-            break
+    future = _stream_until_answer(rec, stream, rate)
     assert future is not None and rec.dropped == 1 and rec.cancelled == 0
     heard = future.result(timeout=60)  # while the dropped first guess is still held at the gate
     assert not engine.gate.is_set() and "refrigerator" in heard.text.lower()
