@@ -114,6 +114,8 @@ def test_unplug_mid_run_stops_reports_and_reconnects(robot: PioneerRobot, fake: 
     before = robot.odometry().pose
     fake.unplug()
     assert wait_for(lambda: not robot.status().connected, 2.0)
+    # the driver's reader sees the link go before the control thread has reported it
+    assert wait_for(lambda: any(f.kind is FaultKind.LINK_LOST for f in robot.pending_faults()), 2.0)
     faults = robot.faults()
     lost = [f for f in faults if f.kind is FaultKind.LINK_LOST]
     assert lost and not lost[0].fatal
