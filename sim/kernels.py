@@ -503,9 +503,9 @@ def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, 
     :func:`confirm_splits`, ``samples[by, bx]`` listing the block's (2 x ray + side, 0 = the
     line's positive side; -1 unused). A point on a border between two blocks split by the same
     edge serves both (``seg_ray``, ``seg_edge``: per border segment, horizontal then vertical,
-    and side, the ray and the edge it was made for; -1 = none, reset here). Qualifying blocks get
-    flag 3, ``line[by, bx]`` = (a, b, c) with
-    a u + b v + c the signed distance to the line in pixels, and ``side_corner[by, bx]`` = the
+    and side, the ray and the edge it was made for; ``seg_edge`` is reset here to -1, none).
+    Qualifying blocks get flag 3, ``line[by, bx]`` = (a, b, c) with a u + b v + c the signed
+    distance to the line in pixels, and ``side_corner[by, bx]`` = the
     corners (row-major over the corner grid) whose hits stand for the positive and the negative
     side, -1 for a side without corners. Returns how many rays."""
     nby, nbx = flags.shape
@@ -515,8 +515,7 @@ def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, 
     sv = np.empty(4)
     ss = np.empty(4)
     ci = np.empty(4, np.int64)
-    seg_ray[:] = -1
-    seg_edge[:] = -1
+    seg_edge[:] = -1  # a segment's ray counts only where its edge was noted this frame
     for by in range(nby):
         for bx in range(nbx):
             e = cand[by, bx]
@@ -576,8 +575,9 @@ def plan_splits(flags, cand, edges, cam, c_gid, c_prim, offsets, tri_patch, fx, 
                         kind = k % 2
                         sy = by + (1 if k == 2 else 0)
                         sx = bx + (1 if k == 1 else 0)
-                        r = seg_ray[kind, sy, sx, side]
-                        if r < 0 or seg_edge[kind, sy, sx, side] != e:
+                        if seg_edge[kind, sy, sx, side] == e:
+                            r = seg_ray[kind, sy, sx, side]
+                        else:
                             lam = da / (da - db)
                             pu = su[k] + lam * (su[k2] - su[k])
                             pv = sv[k] + lam * (sv[k2] - sv[k])
