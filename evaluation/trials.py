@@ -128,8 +128,8 @@ def classify_failure(*, target: str, heard: str | None, predicted: str | None, o
     """The cause of a failed trial, or None when it succeeded (see :class:`FailureCause`)."""
     if predicted != target:
         return FailureCause.INTENT if _mentions(heard, target) else FailureCause.SPEECH
-    if object_found is False:
-        return FailureCause.NOT_IN_MAP
+    if object_found is False and not nav_failure:
+        return FailureCause.NOT_IN_MAP  # not in D, or every candidate tried was not it
     if collisions > 0:
         return FailureCause.COLLISION
     if status == Status.SUCCESS:

@@ -229,6 +229,19 @@ class SemanticMap:
     def __len__(self) -> int:
         return len(self._entries)
 
+    def remove(self, entry_id: int, stamp_ns: int, reason: str = "removed") -> ObjectEntry:
+        """Drop entry ``entry_id`` (a close look found nothing there) and publish the change.
+
+        Returns the entry as it was. Raises InputError when D holds no such entry.
+        """
+        e = self._entries.pop(entry_id, None)
+        if e is None:
+            raise InputError(f"D has no entry #{entry_id}")
+        self._removed.append(entry_id)
+        log.info("forgetting %s #%d at (%.2f, %.2f): %s", e.label, entry_id, e.position[0], e.position[1], reason)
+        self.publish(stamp_ns)
+        return e.freeze()
+
     # ------------------------------------------------------------------ update
     def update(
         self,

@@ -11,6 +11,7 @@ orchestrator; nothing registers itself on import.
 | ``ask_again`` | :mod:`skills.speech` | say "not understood", forget the request |
 | ``look_up_object`` | :mod:`skills.semantic` | search table D for ``target_label`` -> ``object_xy`` |
 | ``re_detect`` | :mod:`skills.semantic` | perception on new frames, update D, move ``object_xy`` |
+| ``verify_object`` | :mod:`skills.semantic` | on arrival, look for the target; D forgets it if absent |
 | ``navigate`` | :mod:`skills.motion` | drive to ``object_xy`` with the navigator |
 | ``clear_costmap``, ``rotate``, ``back_up`` | :mod:`skills.recovery` | one recovery primitive each |
 | ``recover_from_stuck`` | :mod:`skills.recovery` | the recoveries round-robin |
@@ -23,14 +24,14 @@ from typing import Any
 
 from skills.motion import Navigate
 from skills.recovery import BackUp, ClearCostmap, RecoverFromStuck, Rotate
-from skills.semantic import LookUpObject, ReDetect
+from skills.semantic import LookUpObject, ReDetect, VerifyObject
 from skills.speech import Announce, AskAgain, ClassifyIntent, Listen
 from skills.tour import CoverageTour, Explore, SaveMaps
 
 __all__ = ["register_skills", "MISSION_SKILLS"]
 
 MISSION_SKILLS = (
-    Listen, ClassifyIntent, Announce, AskAgain, LookUpObject, ReDetect, Navigate,
+    Listen, ClassifyIntent, Announce, AskAgain, LookUpObject, ReDetect, VerifyObject, Navigate,
     ClearCostmap, Rotate, BackUp, RecoverFromStuck, CoverageTour, Explore, SaveMaps,
 )
 

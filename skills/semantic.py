@@ -3,14 +3,18 @@
 ``look_up_object`` is lines 1-5 of the paper's Algorithm 4 (search D for the label, take
 its coordinates); ``re_detect`` is lines 13-14 (run the detector on the camera while
 driving, update D with what it sees, and move the goal when the target's estimate moves).
+``verify_object`` looks at the object on arrival; when it is not there D forgets the entry
+and ``look_up_object`` (``reject_current``) picks the next candidate.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 from py_trees.common import Status
 from pydantic import Field
 
@@ -19,7 +23,7 @@ from semnav.channels import Box2D, image_annotations
 from semnav.clock import NS_PER_S
 from semnav.geometry import se3_from_pose2d
 
-__all__ = ["LookUpObject", "ReDetect", "observe_frame"]
+__all__ = ["LookUpObject", "ReDetect", "VerifyObject", "choose_entry", "observe_frame"]
 
 logger = logging.getLogger(__name__)
 
@@ -32,20 +36,23 @@ def observe_frame(services: Any, frame: Any) -> list[Any]:
     """
     T_map_base = se3_from_pose2d(services.get("navigator").pose())
     result = services.get("perception").process_full(frame, T_map_base=T_map_base)
-    observations = result.observations
+    observe_result(services, frame, T_map_base, result)
+    return result.observations
+
+
+def observe_result(services: Any, frame: Any, T_map_base: Any, result: Any) -> None:
+    """Publish one frame's perception result on ``/detections`` and fold it into D."""
     services.telemetry.publish("/detections", _annotations(result, frame), frame.stamp_ns)
-    services.get("semantic_map").update(observations, stamp_ns=frame.stamp_ns,
+    services.get("semantic_map").update(result.observations, stamp_ns=frame.stamp_ns,
                                         T_map_camera=T_map_base @ frame.T_base_camera, depth=frame.depth_m,
                                         intrinsics=frame.intrinsics)
-    return observations
 
 
 def _annotations(result: Any, frame: Any) -> Any:
     """``/detections``: every detector box of the frame (fused or not), in the frame's pixels."""
     boxes = []
     for d in result.detections:
-        scale = frame.intrinsics.width / d.mask.shape[1] if d.mask is not None and d.mask.ndim == 2 else 1.0
-        x0, y0, x1, y1 = (float(v) * scale for v in d.box_xyxy)
+        x0, y0, x1, y1 = (float(v) * _box_scale(d, frame) for v in d.box_xyxy)
         boxes.append(Box2D(d.label, float(d.confidence), x0, y0, x1, y1))
     return image_annotations(boxes, frame.stamp_ns)
 
@@ -53,38 +60,185 @@ def _annotations(result: Any, frame: Any) -> Any:
 class LookUpObject(Skill):
     """Search D for ``target_label``: SUCCESS with ``object_xy``, FAILURE when it is not in the map.
 
-    With several entries of the label (three potted plants), ``nearest`` takes the one with
-    the shortest path from the robot (the navigator's planner, with the goal selection it
-    will drive to), skipping unreachable ones; otherwise the most confident one.
+    With several entries of the label (three potted plants), the candidates are those seen
+    at least ``min_relative_observations`` times as often as the most-seen one (an entry
+    seen 4 times beside one seen 36 times is more likely a false detection than a second
+    fridge); of those, ``nearest`` takes the one with the shortest path from the robot (the
+    navigator's planner, with the goal selection it will drive to), skipping unreachable
+    ones; otherwise the most confident one.
+
+    With ``reject_current`` it is the "next candidate" step after a candidate turned out
+    wrong (``verify_object`` did not see it) or could not be reached: ``object_xy`` is
+    added to ``rejected_xy`` first, and entries within ``reject_radius_m`` of a rejected
+    position are skipped.
     """
 
     type_name = "look_up_object"
 
     class Params(SkillParams):
         nearest: bool = Field(True, description="of several entries of the label, the nearest reachable one")
+        min_relative_observations: float = Field(
+            0.25, ge=0.0, le=1.0,
+            description="candidates are the entries seen at least this fraction as often as the most-seen one")
+        reject_current: bool = Field(False, description="reject object_xy first, then look up the next candidate")
+        reject_radius_m: float = Field(1.0, gt=0.0, le=10.0,
+                                       description="an entry this close to a rejected position is skipped")
 
     params: Params
     READS = {"target_label": str}
     WRITES = {"object_xy": list, "object_found": bool}
+    _CANDIDATE_KEYS = {"object_xy": list, "rejected_xy": list}
+
+    @classmethod
+    def reads_for(cls, params: SkillParams) -> Mapping[str, Any]:
+        assert isinstance(params, cls.Params)
+        return {**cls.READS, **(cls._CANDIDATE_KEYS if params.reject_current else {})}
+
+    @classmethod
+    def writes_for(cls, params: SkillParams) -> Mapping[str, Any]:
+        assert isinstance(params, cls.Params)
+        return {**cls.WRITES, **({"rejected_xy": list} if params.reject_current else {})}
 
     def update(self) -> Status:
         label = self.read("target_label")
         services = self.require_services()
-        table = services.get("semantic_map")
+        rejected: list[list[float]] = []
+        if self.params.reject_current:
+            rejected = [list(map(float, xy)) for xy in (self.read("rejected_xy") or [])]
+            current = self.read("object_xy")
+            if current is not None:
+                rejected.append([float(current[0]), float(current[1])])
+            self.write("rejected_xy", rejected)
         entry = None
         if label:
-            entry = table.query(label)
-            if entry is not None and self.params.nearest and len(table.entries(label)) > 1:
-                entry = table.query(label, path_length_m=services.get("navigator").path_length_m) or entry
+            entry = choose_entry(services, label, rejected, self.params)
         self.write("object_found", entry is not None)
         if entry is None:
             self.write("object_xy", None)
-            self.feedback_message = f"no '{label}' in the semantic map"
+            self.feedback_message = (f"no other '{label}' in the semantic map" if rejected
+                                     else f"no '{label}' in the semantic map")
             return Status.FAILURE
         xy = [float(entry.xy[0]), float(entry.xy[1])]
         self.write("object_xy", xy)
         self.feedback_message = f"'{label}' at ({xy[0]:.2f}, {xy[1]:.2f}) m, seen {entry.n_observations} times"
+        if rejected:
+            self.feedback_message += f" ({len(rejected)} rejected)"
         return Status.SUCCESS
+
+
+def choose_entry(services: Any, label: str, rejected: list[list[float]], params: LookUpObject.Params) -> Any:
+    """The entry of ``label`` to go to (see :class:`LookUpObject`), or None."""
+    table = services.get("semantic_map")
+    entries = [e for e in table.entries(label)
+               if all(math.dist(e.xy, r) > params.reject_radius_m for r in rejected)]
+    if not entries:
+        return None
+    most = max(e.n_observations for e in entries)
+    cands = [e for e in entries if e.n_observations >= params.min_relative_observations * most]
+    if not params.nearest or len(cands) == 1:
+        return cands[0]  # entries() lists the most confident first
+    path_length_m = services.get("navigator").path_length_m
+    best: tuple[float, Any] | None = None
+    for e in cands:
+        d = path_length_m(e.xy)
+        if d is not None and math.isfinite(d) and (best is None or d < best[0]):
+            best = (d, e)
+    return best[1] if best else cands[0]
+
+
+class VerifyObject(Skill):
+    """At the goal, look for the target: SUCCESS when perception sees it, FAILURE when it does not.
+
+    The robot stands at a pose facing ``object_xy``. Over ``frames`` camera frames it runs
+    perception (and folds them into D, as ``re_detect`` does); a detection of the label
+    whose fused position lies within ``radius_m`` of ``object_xy``, or whose box holds the
+    entry's projected position, confirms it. When none does, D forgets that entry (a close
+    look contradicts it) and the skill fails, so that the mission can try the next one.
+    """
+
+    type_name = "verify_object"
+
+    class Params(SkillParams):
+        frames: int = Field(3, ge=1, le=30, description="camera frames to look at before giving up")
+        rate_hz: float = Field(2.0, gt=0.0, le=30.0, description="frames per second")
+        radius_m: float = Field(1.0, gt=0.0, le=5.0,
+                                description="a detection this close to object_xy is the object")
+        forget: bool = Field(True, description="remove D's entry when the object is not seen")
+
+    params: Params
+    READS = {"target_label": str, "object_xy": list}
+
+    def initialise(self) -> None:
+        self.next_ns = self.require_services().clock.now_ns()
+        self.frames = 0
+        self.feedback_message = "looking for it"
+
+    def update(self) -> Status:
+        services = self.require_services()
+        label, xy = self.read("target_label"), self.read("object_xy")
+        if not label or xy is None:
+            self.feedback_message = "nothing to look for"
+            return Status.FAILURE
+        navigator = services.get("navigator")
+        navigator.poll()  # standing still: odometry, camera, localization, costmap
+        now = services.clock.now_ns()
+        if now < self.next_ns:
+            return Status.RUNNING
+        frame = navigator.take_frame()
+        if frame is None:
+            return Status.RUNNING
+        self.next_ns = now + round(NS_PER_S / self.params.rate_hz)
+        table = services.get("semantic_map")
+        entry = _entry_near(table, label, xy, self.params.radius_m)
+        T_map_base = se3_from_pose2d(navigator.pose())
+        result = services.get("perception").process_full(frame, T_map_base=T_map_base)
+        observe_result(services, frame, T_map_base, result)
+        self.frames += 1
+        for o in result.observations:
+            if o.label == label and o.p_map is not None and math.dist(o.p_map[:2], xy) <= self.params.radius_m:
+                self.feedback_message = f"saw the {label} {math.dist(o.p_map[:2], xy):.2f} m from the goal's object"
+                return Status.SUCCESS
+        if entry is not None:
+            target = entry.position_m
+        else:
+            target = (float(xy[0]), float(xy[1]), 0.5)
+        for d in result.detections:
+            if d.label == label and _box_holds(d, frame, T_map_base @ frame.T_base_camera, target):
+                self.feedback_message = f"saw the {label} where D has it (detector box, frame {self.frames})"
+                return Status.SUCCESS
+        if self.frames < self.params.frames:
+            self.feedback_message = f"frame {self.frames}: no {label} in sight yet"
+            return Status.RUNNING
+        self.feedback_message = f"no {label} at ({xy[0]:.2f}, {xy[1]:.2f}) in {self.frames} frames"
+        if self.params.forget and entry is not None:
+            # the entry may have moved a little since object_xy was read; drop the one we came for
+            table.remove(entry.id, now, reason=f"not seen in {self.frames} frames from {self.params.radius_m:.1f} m")
+            self.feedback_message += f"; forgot entry #{entry.id}"
+        logger.info("verify: %s", self.feedback_message)
+        return Status.FAILURE
+
+
+def _entry_near(table: Any, label: str, xy: Any, radius_m: float) -> Any:
+    """D's entry of ``label`` nearest to ``xy`` within ``radius_m`` (tentative ones included), or None."""
+    near = [e for e in table.entries(label, include_tentative=True) if math.dist(e.xy, xy) <= radius_m]
+    return min(near, key=lambda e: math.dist(e.xy, xy), default=None)
+
+
+def _box_scale(d: Any, frame: Any) -> float:
+    """Factor from a detection's pixel coordinates to the frame's."""
+    return frame.intrinsics.width / d.mask.shape[1] if d.mask is not None and d.mask.ndim == 2 else 1.0
+
+
+def _box_holds(d: Any, frame: Any, T_map_camera: Any, p_map: Any) -> bool:
+    """Does detection ``d``'s box hold the image of the map point ``p_map``?"""
+    T = np.linalg.inv(np.asarray(T_map_camera, dtype=np.float64))
+    pc = T[:3, :3] @ np.asarray(p_map, dtype=np.float64) + T[:3, 3]
+    if pc[2] <= 0.1:
+        return False
+    K = frame.intrinsics
+    u, v = pc[0] * K.fx / pc[2] + K.cx, pc[1] * K.fy / pc[2] + K.cy
+    x0, y0, x1, y1 = (float(c) * _box_scale(d, frame) for c in d.box_xyxy)
+    return x0 <= u <= x1 and y0 <= v <= y1
 
 
 class ReDetect(Skill):

@@ -4,11 +4,14 @@ name: mission
 description: >
   Listen to the commander, classify the object asked for over the 80 COCO classes, look it
   up in the semantic map D; if it is there say "Found it! Please follow me" and drive to it
-  while re-detecting objects, then announce arrival; if it is not there say so; if the
-  request was not understood ask again, at most `listen_attempts` times.
+  while re-detecting objects, look for it on arrival, then announce arrival; if it is not
+  where D had it, D forgets that entry and the robot tries the next one of the label, at
+  most `candidates` in all; if it is not in D say so; if the request was not understood ask
+  again, at most `listen_attempts` times.
 parameters:
   listen_attempts: {type: int, default: 3, description: how many times to ask before giving up}
   listen_timeout_s: {type: float, default: 30.0, description: how long one listen waits for speech}
+  candidates: {type: int, default: 3, description: "how many of D's entries of the label to try (one per entry that turns out wrong)"}
   alternatives: {type: int, default: 5, description: "the recogniser's best N transcripts the classifier reads (1: only the best)"}
 blackboard:
   heard: {type: str, description: the transcript}
@@ -18,6 +21,7 @@ blackboard:
   intent_probability: {type: float}
   object_xy: {type: list, description: "[x, y] of the target in map, metres"}
   object_found: {type: bool}
+  rejected_xy: {type: list, default: [], description: "[[x, y], ...] of candidates that were not the object or could not be reached"}
   goal: {type: pose, description: the navigation goal pose}
   distance_left_m: {type: float}
   nav_failure: {type: str, description: why navigation last failed}
@@ -73,13 +77,50 @@ root:
       name: go to the object
       memory: true
       children:
-        - include: navigate.yaml
-          keys: {target_label: target_label, object_xy: object_xy, goal: goal, distance_left_m: distance_left_m,
-                 nav_failure: nav_failure, recoveries: recoveries}
-        - type: sequence
-          name: could not get there
+        - type: retry
+          name: try the candidates
+          attempts: ${candidates}
+          child:
+            type: sequence
+            name: go to a candidate
+            memory: true
+            children:
+              - {type: check_blackboard, name: a candidate is left, params: {key: object_found, op: truthy}}
+              - type: selector
+                name: get there and look
+                memory: true
+                children:
+                  - type: sequence
+                    name: drive and verify
+                    memory: true
+                    children:
+                      - include: navigate.yaml
+                        keys: {target_label: target_label, object_xy: object_xy, goal: goal,
+                               distance_left_m: distance_left_m, nav_failure: nav_failure, recoveries: recoveries}
+                      - {type: verify_object}
+                  - type: sequence
+                    name: try another one
+                    memory: true
+                    children:
+                      - {type: look_up_object, name: next candidate, params: {reject_current: true}}
+                      - {type: announce, name: say trying another,
+                         params: {text: "That was not it. I know another {label}, please follow me."}}
+                      - {type: failure, name: go to the next one}
+        - type: selector
+          name: say why
           memory: true
           children:
-            - {type: announce, name: say failed, params: {text: "Sorry, I could not get to the {label}.", wait: true}}
-            - {type: failure, name: navigation failed}
+            - type: sequence
+              name: none of them was it
+              memory: true
+              children:
+                - {type: check_blackboard, name: navigation did not fail, params: {key: nav_failure, op: falsy}}
+                - {type: announce, name: say none found, params: {text: "Sorry, I could not find the {label}.", wait: true}}
+                - {type: failure, name: object not confirmed}
+            - type: sequence
+              name: could not get there
+              memory: true
+              children:
+                - {type: announce, name: say failed, params: {text: "Sorry, I could not get to the {label}.", wait: true}}
+                - {type: failure, name: navigation failed}
     - {type: announce, name: say arrived, params: {text: "Here is the {label}.", wait: true}}
