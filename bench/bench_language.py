@@ -3,10 +3,12 @@
 Run: ``nice .venv/bin/python bench/bench_language.py [--commands 200] [--spoken 24] [--realtime 12]``
 
 Figures printed:
-* intent classifier latency per command (median, p95), one command at a time, on the
-  runtime's thread count (``--intent-threads``, 1 by default) and on one thread, the two
-  alternating command by command, against the keyword baseline (its peer) in the same run;
-  goal <= 15 ms median;
+* intent classifier latency per command (median, p95, and CPU time), one command at a time, on
+  the runtime's backend (onnxruntime graph) and thread count (``--intent-threads``, 1 by
+  default), with the torch path on the same threads as its peer (and the runtime's backend on
+  one thread when ``--intent-threads`` is not 1), all alternating command by command, and the
+  keyword baseline; goal <= 15 ms median; ``--breakdown``: where the time goes; ``--spoken 0``:
+  stop after the intent figures;
 * Whisper tiny.en (int8) real-time factor on espeak-ng speech: the default speech window
   against faster-whisper's own 30 s window (the peer), without the vocabulary prompt and
   greedy (word error rate and label accuracy of each); goal <= 0.3;
@@ -37,6 +39,45 @@ def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q))
 
 
+def _breakdown(peers: dict, texts: list[str]) -> None:
+    """Median time per command of each stage of the torch path, and of the ONNX session alone."""
+    import torch
+
+    clf = next(iter(peers.values()))
+    enc, head = clf.encoder, clf.head
+    stages: dict[str, list[float]] = {"tokenizer": [], "embeddings": [], "6 BERT layers": [], "TextCNN head": [],
+                                      "whole torch forward (encoder + head)": []}
+    if clf.graph is not None:
+        stages["onnxruntime session.run (encoder + head)"] = []
+    before = torch.get_num_threads()
+    torch.set_num_threads(clf.threads or before)
+    for t in texts:
+        t0 = time.perf_counter()
+        batch = enc.tokenizer([t], padding=True, truncation=True, max_length=enc.max_tokens, return_tensors="pt")
+        t1 = time.perf_counter()
+        with torch.inference_mode():
+            emb = enc.model.embeddings(input_ids=batch["input_ids"])
+            t2 = time.perf_counter()
+            hidden = enc.model(input_ids=batch["input_ids"], attention_mask=batch["attention_mask"]).last_hidden_state
+            t3 = time.perf_counter()
+            head.probabilities(hidden, batch["attention_mask"])
+            t4 = time.perf_counter()
+        stages["tokenizer"].append(t1 - t0)
+        stages["embeddings"].append(t2 - t1)
+        stages["6 BERT layers"].append((t3 - t2) - (t2 - t1))  # the model's forward less its embeddings
+        stages["TextCNN head"].append(t4 - t3)
+        stages["whole torch forward (encoder + head)"].append(t4 - t1)
+        if clf.graph is not None:
+            feeds = clf.graph.feeds(enc.tokenizer, [t], enc.max_tokens)
+            t5 = time.perf_counter()
+            clf.graph.session.run(None, feeds)
+            stages["onnxruntime session.run (encoder + head)"].append(time.perf_counter() - t5)
+    torch.set_num_threads(before)
+    print("where a command's time goes (median ms, " + f"{clf.threads or before} thread(s)): " + ", ".join(
+        f"{name} {1000 * statistics.median(v):.2f}" for name, v in stages.items())
+        + f"; load average {os.getloadavg()[0]:.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--commands", type=int, default=200, help="commands for the latency figure")
@@ -49,6 +90,11 @@ def main() -> None:
                         help="silence before the speculative recognition starts (default: StreamingRecognizer's)")
     parser.add_argument("--intent-threads", type=int, default=DEFAULT_THREADS,
                         help="torch threads for the classifier (the runtime's default); one thread is timed too")
+    parser.add_argument("--intent-backend", choices=("auto", "onnx", "torch"), default="auto",
+                        help="the classifier's backend (the runtime's: auto = onnx); torch is timed beside it")
+    parser.add_argument("--breakdown", action="store_true",
+                        help="also print where a command's time goes in the torch path (tokenizer, embeddings, "
+                             "BERT layers, head)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--alternatives", type=int, default=5,
                         help="also time the n-best path: whisper's K best transcripts, the most confident label")
@@ -69,34 +115,50 @@ def main() -> None:
 
     rng = np.random.default_rng(args.seed)
     texts = [e.text for e in heldout_set(rng, per_class=3, negative_count=20)][: args.commands]
-    clf = IntentClassifier.load(num_threads=args.intent_threads)
-    one = IntentClassifier(clf.encoder, clf.head, clf.threshold, threads=1)
+    clf = IntentClassifier.load(num_threads=args.intent_threads, backend=args.intent_backend)
+    # The peers, alternating with it command by command so that all see the same machine: the
+    # torch path on the same thread count, and (when the runtime's count is not 1) the runtime's
+    # backend on one thread. Wall time, and CPU time of the process (with two threads it includes
+    # the second thread's work).
+    peers = {f"{clf.backend}, {args.intent_threads} thread(s) (the runtime's)": clf}
+    if clf.backend == "onnx":
+        peers[f"torch, {args.intent_threads} thread(s) (peer)"] = IntentClassifier(
+            clf.encoder, clf.head, clf.threshold, threads=args.intent_threads)
+    if args.intent_threads != 1:
+        peers[f"{clf.backend}, 1 thread (peer)"] = IntentClassifier.load(num_threads=1, backend=clf.backend)
     for t in texts[:10]:
-        clf.classify(t)
-        one.classify(t)
-    # The two thread counts alternate command by command, so both see the same machine. Wall
-    # time, and CPU time (process: with two threads it includes the second thread's work).
-    timed: dict[int, tuple[list[float], list[float]]] = {args.intent_threads: ([], []), 1: ([], [])}
-    for t in texts:
-        for c in (clf, one) if args.intent_threads != 1 else (clf,):
-            t0, c0 = time.perf_counter(), time.process_time()
+        for c in peers.values():
             c.classify(t)
-            timed[c.threads or 1][0].append(1000 * (time.perf_counter() - t0))
-            timed[c.threads or 1][1].append(1000 * (time.process_time() - c0))
+    timed: dict[str, tuple[list[float], list[float]]] = {name: ([], []) for name in peers}
+    agree, worst = 0, 0.0
+    for t in texts:
+        results = []
+        for name, c in peers.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            results.append(c.classify(t))
+            timed[name][0].append(1000 * (time.perf_counter() - t0))
+            timed[name][1].append(1000 * (time.process_time() - c0))
+        agree += all(r.label == results[0].label for r in results)
+        worst = max(worst, max(abs(r.probability - results[0].probability) for r in results))
+    if args.breakdown:
+        _breakdown(peers, texts)
     matcher = KeywordMatcher()
     kw = []
     for t in texts:
         t0 = time.perf_counter()
         matcher.match(t)
         kw.append(1000 * (time.perf_counter() - t0))
-    for threads, (lat, cpu) in timed.items():
-        role = "the runtime's" if threads == args.intent_threads else "for comparison"
-        print(f"intent latency over {len(texts)} commands, {threads} torch thread(s) ({role}): median "
-              f"{statistics.median(lat):.1f} ms, p95 {_pct(lat, 95):.1f} ms (goal <= 15 ms median), CPU time "
-              f"median {statistics.median(cpu):.1f} ms p95 {_pct(cpu, 95):.1f} ms")
+    for name, (lat, cpu) in timed.items():
+        print(f"intent latency over {len(texts)} commands, {name}: median {statistics.median(lat):.1f} ms, p95 "
+              f"{_pct(lat, 95):.1f} ms (goal <= 15 ms median), CPU time median {statistics.median(cpu):.1f} ms "
+              f"p95 {_pct(cpu, 95):.1f} ms")
+    print(f"same label from all {len(peers)} classifiers: {agree}/{len(texts)} commands, largest difference of "
+          f"the best probability {worst:.1e}")
     print(f"keyword baseline: median {statistics.median(kw):.3f} ms, p95 {_pct(kw, 95):.3f} ms; load average "
           f"{os.getloadavg()[0]:.1f}")
 
+    if args.spoken < 1:
+        return
     clean = heldout_set(np.random.default_rng(args.seed + 1), per_class=1, negative_count=10, speech_noise=0.0)
     pick = np.random.default_rng(args.seed + 2).choice(len(clean), size=min(args.spoken, len(clean)), replace=False)
     spoken = [clean[int(i)] for i in pick]

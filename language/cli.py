@@ -74,6 +74,13 @@ def _configure_intent(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="one JSON object per command")
     p.add_argument("--weights", type=Path, default=None, help="a head trained by 'semnav train intent'")
     p.add_argument("--encoder", type=Path, default=None, help="a local Hugging Face BERT folder")
+    _add_backend(p)
+
+
+def _add_backend(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=("auto", "onnx", "torch"), default="auto",
+                   help="how the classifier runs: the onnxruntime graph (cached; auto falls back to torch when it "
+                        "cannot be made) or transformers + torch (same answers, about twice as slow)")
 
 
 def _run_intent(args: argparse.Namespace) -> int:
@@ -82,7 +89,7 @@ def _run_intent(args: argparse.Namespace) -> int:
     from semnav.errors import InputError, ModelError
 
     try:
-        classifier = IntentClassifier.load(args.weights, args.encoder)
+        classifier = IntentClassifier.load(args.weights, args.encoder, backend=args.backend)
     except ModelError as exc:
         _error(str(exc))
         return EXIT_FAILURE
@@ -291,6 +298,7 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--also-weights", type=Path, default=None, metavar="FILE",
                    help="also score this head on the same sets and, for --speech, the very same transcripts")
     p.add_argument("--json", type=Path, default=None, help="also write all figures to this JSON file")
+    _add_backend(p)
 
 
 def _print_scores(console: object, title: str, results: dict[str, object]) -> None:
@@ -321,9 +329,9 @@ def _run_eval(args: argparse.Namespace) -> int:
     huric_other: list = []
     other = None
     try:
-        classifier = IntentClassifier.load(args.weights)
+        classifier = IntentClassifier.load(args.weights, backend=args.backend)
         if args.also_weights is not None:
-            other = IntentClassifier.load(args.also_weights)
+            other = IntentClassifier.load(args.also_weights, backend=args.backend)
         if args.huric is not None:
             huric = huric_examples(args.huric)
             huric_other = huric_examples(args.huric, with_target=False)
@@ -333,6 +341,7 @@ def _run_eval(args: argparse.Namespace) -> int:
     if args.huric is None:
         console.print("no --huric folder: the HuRIC sets are skipped (and the speech set draws from "
                       "generated commands only)")
+    console.print(f"intent classifier: {classifier.backend} backend, {classifier.threads or 'default'} thread(s)")
     heldout = default_heldout(args.seed)
     figures: dict[str, object] = {}
     sets = (("held-out generated", heldout), ("HuRIC (COCO targets)", huric),

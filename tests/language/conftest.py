@@ -11,11 +11,28 @@ os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 
 
 @pytest.fixture(scope="session")
-def classifier():
-    """The shipped intent classifier (MiniLM-L6 encoder + trained TextCNN head)."""
+def onnx_cache(tmp_path_factory):
+    """A fresh ONNX graph cache for the session (the first load exports, as on a new machine)."""
+    return tmp_path_factory.mktemp("intent-onnx")
+
+
+@pytest.fixture(scope="session")
+def classifier(onnx_cache):
+    """The shipped intent classifier (MiniLM-L6 encoder + trained TextCNN head), as the runtime
+    loads it: the onnxruntime graph, exported into the session's cache."""
     from language.intent import IntentClassifier
 
-    return IntentClassifier.load()
+    clf = IntentClassifier.load(backend="onnx", cache_dir=onnx_cache)
+    assert clf.backend == "onnx"
+    return clf
+
+
+@pytest.fixture(scope="session")
+def torch_classifier(classifier):
+    """The same encoder and head classifying through torch (the peer of the ONNX graph)."""
+    from language.intent import IntentClassifier
+
+    return IntentClassifier(classifier.encoder, classifier.head, classifier.threshold, classifier.metadata)
 
 
 @pytest.fixture(scope="session")

@@ -98,19 +98,19 @@ def test_alternatives_keep_the_most_confident_reading(classifier: IntentClassifi
         classifier.classify_alternatives([])
 
 
-def test_alternatives_encode_each_distinct_reading_once(classifier: IntentClassifier) -> None:
+def test_alternatives_encode_each_distinct_reading_once(torch_classifier: IntentClassifier) -> None:
     batches: list[int] = []
-    hook = classifier.encoder.model.register_forward_hook(lambda m, args, kwargs, out: batches.append(
+    hook = torch_classifier.encoder.model.register_forward_hook(lambda m, args, kwargs, out: batches.append(
         int(kwargs["input_ids"].shape[0])), with_kwargs=True)
     try:
-        best = classifier.classify_alternatives(["take me to the fridge", "take me to the bridge",
-                                                 "take me to the fridge", "take me to the bridge"])
+        best = torch_classifier.classify_alternatives(["take me to the fridge", "take me to the bridge",
+                                                       "take me to the fridge", "take me to the bridge"])
     finally:
         hook.remove()
     assert batches == [2]
     assert best.text == "take me to the fridge" and best.label == "refrigerator"
     with pytest.raises(InputError, match="must be text"):
-        classifier.classify_alternatives(["take me to the fridge", ["not", "text"]])  # type: ignore[list-item]
+        torch_classifier.classify_alternatives(["take me to the fridge", ["not", "text"]])  # type: ignore[list-item]
 
 
 def test_classification_runs_on_its_own_thread_count_and_puts_torch_back(classifier: IntentClassifier) -> None:
