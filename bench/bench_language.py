@@ -5,9 +5,9 @@ Run: ``nice .venv/bin/python bench/bench_language.py [--commands 200] [--spoken 
 Figures printed:
 * intent classifier latency per command (median, p95, and CPU time), one command at a time, on
   the runtime's backend (onnxruntime graph) and thread count (``--intent-threads``, 1 by
-  default), with the torch path on the same threads as its peer (and the runtime's backend on
-  one thread when ``--intent-threads`` is not 1), all alternating command by command, and the
-  keyword baseline; goal <= 15 ms median; ``--breakdown``: where the time goes; ``--spoken 0``:
+  default), with its peers on the same threads: the torch path and the ONNX graph's other
+  precision (int8 / fp32), and the runtime's backend on one thread when ``--intent-threads``
+  is not 1, all alternating command by command; and the keyword baseline; goal <= 15 ms median; ``--breakdown``: where the time goes; ``--spoken 0``:
   stop after the intent figures;
 * Whisper tiny.en (int8) real-time factor on espeak-ng speech: the default speech window
   against faster-whisper's own 30 s window (the peer), without the vocabulary prompt and
@@ -90,8 +90,9 @@ def main() -> None:
                         help="silence before the speculative recognition starts (default: StreamingRecognizer's)")
     parser.add_argument("--intent-threads", type=int, default=DEFAULT_THREADS,
                         help="torch threads for the classifier (the runtime's default); one thread is timed too")
-    parser.add_argument("--intent-backend", choices=("auto", "onnx", "torch"), default="auto",
-                        help="the classifier's backend (the runtime's: auto = onnx); torch is timed beside it")
+    parser.add_argument("--intent-backend", choices=("auto", "onnx", "onnx-int8", "torch"), default="auto",
+                        help="the classifier's backend (the runtime's: auto = onnx); torch and the other ONNX "
+                             "precision are timed beside it")
     parser.add_argument("--breakdown", action="store_true",
                         help="also print where a command's time goes in the torch path (tokenizer, embeddings, "
                              "BERT layers, head)")
@@ -121,9 +122,13 @@ def main() -> None:
     # backend on one thread. Wall time, and CPU time of the process (with two threads it includes
     # the second thread's work).
     peers = {f"{clf.backend}, {args.intent_threads} thread(s) (the runtime's)": clf}
-    if clf.backend == "onnx":
+    if clf.backend != "torch":
         peers[f"torch, {args.intent_threads} thread(s) (peer)"] = IntentClassifier(
             clf.encoder, clf.head, clf.threshold, threads=args.intent_threads)
+        for other in ("onnx", "onnx-int8"):
+            if other != clf.backend:
+                peers[f"{other}, {args.intent_threads} thread(s) (peer)"] = IntentClassifier.load(
+                    num_threads=args.intent_threads, backend=other)
     if args.intent_threads != 1:
         peers[f"{clf.backend}, 1 thread (peer)"] = IntentClassifier.load(num_threads=1, backend=clf.backend)
     for t in texts[:10]:
@@ -153,7 +158,7 @@ def main() -> None:
               f"{_pct(lat, 95):.1f} ms (goal <= 15 ms median), CPU time median {statistics.median(cpu):.1f} ms "
               f"p95 {_pct(cpu, 95):.1f} ms")
     print(f"same label from all {len(peers)} classifiers: {agree}/{len(texts)} commands, largest difference of "
-          f"the best probability {worst:.1e}")
+          f"the best probability {worst:.1e} (int8 rounds its weights: expect a few)")
     print(f"keyword baseline: median {statistics.median(kw):.3f} ms, p95 {_pct(kw, 95):.3f} ms; load average "
           f"{os.getloadavg()[0]:.1f}")
 

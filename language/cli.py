@@ -78,7 +78,7 @@ def _configure_intent(p: argparse.ArgumentParser) -> None:
 
 
 def _add_backend(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=("auto", "onnx", "torch"), default="auto",
+    p.add_argument("--backend", choices=("auto", "onnx", "onnx-int8", "torch"), default="auto",
                    help="how the classifier runs: the onnxruntime graph (cached; auto falls back to torch when it "
                         "cannot be made) or transformers + torch (same answers, about twice as slow)")
 

@@ -42,6 +42,7 @@ __all__ = [
     "save_head",
     "MAX_TEXT_CHARS",
     "DEFAULT_THREADS",
+    "BACKENDS",
 ]
 
 log = logging.getLogger(__name__)
@@ -50,6 +51,9 @@ MAX_TEXT_CHARS = 1000
 """Longest command accepted, in characters (a spoken command is a sentence or two)."""
 
 WEIGHTS_FILE = "intent_textcnn.safetensors"
+
+BACKENDS = ("auto", "onnx", "onnx-int8", "torch")
+"""How :meth:`IntentClassifier.load` runs the model (see there)."""
 
 DEFAULT_THREADS = 1
 """torch threads a classification runs on. One: on a quiet 2-core machine two threads are a little
@@ -227,8 +231,11 @@ class IntentClassifier:
 
     @property
     def backend(self) -> str:
-        """``"onnx"`` when an onnxruntime session classifies, ``"torch"`` when transformers' BERT does."""
-        return "onnx" if self.graph is not None else "torch"
+        """``"onnx"`` (or ``"onnx-int8"``) when an onnxruntime session classifies, ``"torch"`` when
+        transformers' BERT does."""
+        if self.graph is None:
+            return "torch"
+        return "onnx" if self.graph.precision == "fp32" else f"onnx-{self.graph.precision}"
 
     @classmethod
     def load(
@@ -254,7 +261,9 @@ class IntentClassifier:
             backend: ``"onnx"``: encoder + head as one onnxruntime graph, exported on first use
                 and cached (:mod:`language.intent_onnx`; same probabilities to 1e-4, checked at
                 every load); ``"torch"``: transformers' BERT and the torch head; ``"auto"`` (the
-                default): ONNX, or torch with a warning saying why when the graph cannot be made.
+                default): ONNX, or torch with a warning saying why when the graph cannot be made;
+                ``"onnx-int8"``: the ONNX graph with int8 weights in its matrix products (faster,
+                probabilities within 0.05 of torch's; not the default, docs/language.md).
             cache_dir: where the ONNX graph is cached (default
                 :func:`language.intent_onnx.default_cache_dir`).
 
@@ -263,8 +272,8 @@ class IntentClassifier:
                 graph that cannot be exported, opened or does not agree with torch.
             ConfigError: an unknown ``backend``.
         """
-        if backend not in ("auto", "onnx", "torch"):
-            raise ConfigError(f"backend must be 'auto', 'onnx' or 'torch', got {backend!r}")
+        if backend not in BACKENDS:
+            raise ConfigError(f"backend must be one of {', '.join(repr(b) for b in BACKENDS)}, got {backend!r}")
         _import_torch()
         head, calibrated, meta = _load_head(Path(weights) if weights is not None else default_weights_path())
         enc = Encoder(encoder, max_tokens=int(meta.get("max_tokens", 48)))
@@ -274,9 +283,10 @@ class IntentClassifier:
 
             try:
                 graph = OnnxIntentGraph.load(enc, head, threads=num_threads,
-                                             cache_dir=Path(cache_dir) if cache_dir is not None else None)
+                                             cache_dir=Path(cache_dir) if cache_dir is not None else None,
+                                             precision="int8" if backend == "onnx-int8" else "fp32")
             except (ModelError, MissingDependencyError) as exc:
-                if backend == "onnx":
+                if backend != "auto":
                     raise
                 log.warning("intent classifier: classifying with torch (slower) because %s", exc)
         clf = cls(enc, head, calibrated if threshold is None else threshold, meta, threads=num_threads, graph=graph)

@@ -44,8 +44,12 @@ OPSET = 17
 CHECK_COMMANDS = ("hi", "take me to the fridge please", "could you find the teddy bear for me in the bedroom")
 """Commands every load classifies with both paths; different lengths, so padding is exercised."""
 
-CHECK_TOLERANCE = 1e-4
-"""Largest difference of a probability allowed between the torch model and the ONNX session."""
+CHECK_TOLERANCE = {"fp32": 1e-4, "int8": 0.05}
+"""Largest difference of a probability allowed between the torch model and the ONNX session, per
+precision (int8 rounds every weight matrix, so its probabilities move a little; its accuracy is
+measured in docs/language.md)."""
+
+PRECISIONS = ("fp32", "int8")
 
 
 def default_cache_dir() -> Path:
@@ -61,12 +65,14 @@ def _import_onnxruntime() -> Any:
     return onnxruntime
 
 
-def graph_key(encoder: Encoder, head: TextCNN) -> str:
+def graph_key(encoder: Encoder, head: TextCNN, precision: str = "fp32") -> str:
     """Hex key of the exported graph: SHA-256 of the weights of both models and the export settings."""
     import torch
 
     h = hashlib.sha256()
     h.update(f"{EXPORT_FORMAT} opset {OPSET} torch {torch.__version__} max_tokens {encoder.max_tokens}".encode())
+    if precision != "fp32":
+        h.update(f"precision {precision}".encode())
     for prefix, module in (("encoder", encoder.model), ("head", head)):
         for name, tensor in sorted(module.state_dict().items()):
             h.update(f"{prefix}.{name}:{tuple(tensor.shape)}:{tensor.dtype}".encode())
@@ -108,8 +114,14 @@ def _export_module(encoder: Encoder, head: TextCNN) -> Any:
     return Graph().eval()
 
 
-def export_graph(encoder: Encoder, head: TextCNN, path: Path) -> None:
-    """Write encoder + head as an ONNX graph to ``path`` (atomically: a temporary file, then renamed)."""
+def export_graph(encoder: Encoder, head: TextCNN, path: Path, precision: str = "fp32") -> None:
+    """Write encoder + head as an ONNX graph to ``path`` (atomically: a temporary file, then renamed).
+
+    ``precision="int8"``: the weights of every matrix product (BERT's and the head's linear
+    layers) are quantized to int8 per output channel, activations dynamically per call
+    (``onnxruntime.quantization.quantize_dynamic``); embeddings, convolutions and layer norms
+    stay float32.
+    """
     import torch
 
     batch = encoder.tokenizer(["take me to the fridge please", "hi"], padding=True, return_tensors="pt")
@@ -130,6 +142,10 @@ def export_graph(encoder: Encoder, head: TextCNN, path: Path) -> None:
                 opset_version=OPSET,
                 dynamo=False,
             )
+        if precision == "int8":
+            from onnxruntime.quantization import QuantType, quantize_dynamic
+
+            quantize_dynamic(tmp, tmp, weight_type=QuantType.QInt8, per_channel=True, op_types_to_quantize=["MatMul"])
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -143,14 +159,15 @@ class OnnxIntentGraph:
     off, so an idle session never holds a core); it does not touch torch's setting.
     """
 
-    def __init__(self, session: Any, path: Path, min_tokens: int) -> None:
+    def __init__(self, session: Any, path: Path, min_tokens: int, precision: str = "fp32") -> None:
         self.session = session
         self.path = path
         self.min_tokens = min_tokens
+        self.precision = precision
 
     @classmethod
     def load(cls, encoder: Encoder, head: TextCNN, *, threads: int | None = 1,
-             cache_dir: Path | None = None) -> OnnxIntentGraph:
+             cache_dir: Path | None = None, precision: str = "fp32") -> OnnxIntentGraph:
         """The cached graph of ``encoder`` + ``head`` (exported on first use), checked against torch.
 
         A cached file that onnxruntime cannot open, or whose answers differ from the torch
@@ -161,15 +178,19 @@ class OnnxIntentGraph:
             ModelError: the graph cannot be exported or written (the message names the
                 folder; ``SEMNAV_CACHE`` chooses another), or it still disagrees with torch.
         """
+        if precision not in PRECISIONS:
+            raise ModelError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         ort = _import_onnxruntime()
         folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-        path = folder / f"intent-{graph_key(encoder, head)}.onnx"
+        suffix = "" if precision == "fp32" else f"-{precision}"
+        path = folder / f"intent-{graph_key(encoder, head, precision)}{suffix}.onnx"
+        tolerance = CHECK_TOLERANCE[precision]
         min_tokens = max(head.config.kernel_sizes)
         for attempt in ("cached", "exported"):
             if attempt == "exported" or not path.is_file():
                 log.info("exporting the intent classifier to ONNX: %s", path)
                 try:
-                    export_graph(encoder, head, path)
+                    export_graph(encoder, head, path, precision)
                 except Exception as exc:  # noqa: BLE001 - any exporter or file failure means: no ONNX graph
                     raise ModelError(
                         f"cannot export the intent classifier to ONNX in {folder}: {exc}; make that folder "
@@ -177,19 +198,19 @@ class OnnxIntentGraph:
                     ) from exc
                 _write_note(path, encoder)
             try:
-                graph = cls(_session(ort, path, threads), path, min_tokens)
+                graph = cls(_session(ort, path, threads), path, min_tokens, precision)
             except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own types for a bad file
                 if attempt == "exported":
                     raise ModelError(f"onnxruntime cannot open the freshly exported {path}: {exc}") from exc
                 log.warning("the cached ONNX graph %s cannot be opened (%s); exporting it again", path, exc)
                 continue
             worst = graph.disagreement(encoder, head)
-            if worst <= CHECK_TOLERANCE:
+            if worst <= tolerance:
                 return graph
             if attempt == "exported":
                 raise ModelError(
                     f"the ONNX graph {path} disagrees with the torch model by {worst:.2g} (allowed "
-                    f"{CHECK_TOLERANCE:g}); load the classifier with backend='torch'"
+                    f"{tolerance:g}); load the classifier with backend='torch'"
                 )
             log.warning("the cached ONNX graph %s disagrees with the torch model by %.2g; exporting it again",
                         path, worst)

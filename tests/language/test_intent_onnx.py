@@ -110,5 +110,16 @@ def test_unwritable_cache_says_what_to_do_or_falls_back_to_torch(tmp_path: Path,
         clf = IntentClassifier.load(backend="auto", cache_dir=blocker / "cache")
     assert clf.backend == "torch" and "classifying with torch" in caplog.text
     assert clf.classify("take me to the fridge").label == "refrigerator"
-    with pytest.raises(ConfigError, match="backend must be 'auto', 'onnx' or 'torch'"):
+    with pytest.raises(ConfigError, match="backend must be one of 'auto', 'onnx', 'onnx-int8', 'torch'"):
         IntentClassifier.load(backend="tensorflow")
+
+
+def test_int8_graph_is_close_to_torch(torch_classifier, onnx_cache: Path) -> None:
+    clf = IntentClassifier.load(backend="onnx-int8", cache_dir=onnx_cache)
+    assert clf.backend == "onnx-int8" and clf.graph.path.name.endswith("-int8.onnx")
+    texts = [t for t, _ in COMMANDS] + NOT_UNDERSTOOD
+    for a, b in zip(clf.classify_batch(texts), torch_classifier.classify_batch(texts), strict=True):
+        assert a.label == b.label, (a, b)
+        assert a.probability == pytest.approx(b.probability, abs=0.1)  # int8: 0.08 seen
+    with pytest.raises(ModelError, match="precision must be one of fp32, int8"):
+        OnnxIntentGraph.load(clf.encoder, clf.head, precision="int4", cache_dir=onnx_cache)
