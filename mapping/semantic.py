@@ -342,31 +342,11 @@ class SemanticMap:
         if (W, H) != (K.width, K.height):
             raise InputError(f"depth image {W}x{H} does not match the intrinsics {K.width}x{K.height}")
         T_cam_map = np.linalg.inv(np.asarray(T_map_camera, dtype=np.float64))
-        m = self.params.view_margin_px
         forget: list[int] = []
         changed = False
         for e in self._entries.values():
-            if e.id in matched:
+            if e.id in matched or self._view(e, T_cam_map, depth, K) != "clear":
                 continue
-            pc = T_cam_map[:3, :3] @ e.position + T_cam_map[:3, 3]
-            if pc[2] <= 0.3 or pc[2] > self.params.max_view_range_m:
-                continue
-            u = pc[0] * K.fx / pc[2] + K.cx
-            v = pc[1] * K.fy / pc[2] + K.cy
-            # clearly visible: large enough for the detector, and the whole extent in the image
-            half_u = 0.5 * (e.extent_m or self.params.default_extent_m) * K.fx / pc[2]
-            half_v = 0.5 * (e.extent_m or self.params.default_extent_m) * K.fy / pc[2]
-            if 2.0 * min(half_u, half_v) < self.params.min_view_px:
-                continue
-            if not (m + half_u <= u < W - m - half_u and m + half_v <= v < H - m - half_v):
-                continue
-            iu, iv = int(u), int(v)
-            win = depth[max(iv - 3, 0) : iv + 4, max(iu - 3, 0) : iu + 4]
-            win = win[(win > 0) & np.isfinite(win)]
-            if win.size == 0:
-                continue  # no depth there: no evidence either way
-            if float(np.median(win)) < pc[2] - self.params.occlusion_margin_m:
-                continue  # something nearer hides it
             e.misses += 1
             changed = True
             # an entry seen often needs as many contradicting views as half its observations
@@ -382,6 +362,50 @@ class SemanticMap:
             del self._entries[i]
             self._removed.append(i)
         return changed
+
+    def view(self, entry_id: int, T_map_camera: NDArray[np.floating], depth: NDArray[np.floating],
+             K: CameraIntrinsics) -> str:
+        """How a camera at ``T_map_camera`` with this depth image sees entry ``entry_id``.
+
+        ``"clear"``: its whole extent is inside the image, large enough for the detector, and
+        nothing nearer hides it (only such views count as misses); ``"centre"``: its centre is
+        in the image and not hidden, but not the whole extent; ``"hidden"``: something nearer is
+        in front of it; ``"out"``: not in view, too near, too far, or no depth there.
+        """
+        e = self._entries.get(entry_id)
+        if e is None:
+            raise InputError(f"D has no entry #{entry_id}")
+        H, W = depth.shape
+        if (W, H) != (K.width, K.height):
+            raise InputError(f"depth image {W}x{H} does not match the intrinsics {K.width}x{K.height}")
+        return self._view(e, np.linalg.inv(np.asarray(T_map_camera, dtype=np.float64)), depth, K)
+
+    def _view(self, e: _Entry, T_cam_map: NDArray[np.float64], depth: NDArray[np.floating],
+              K: CameraIntrinsics) -> str:
+        H, W = depth.shape
+        m = self.params.view_margin_px
+        pc = T_cam_map[:3, :3] @ e.position + T_cam_map[:3, 3]
+        if pc[2] <= 0.3 or pc[2] > self.params.max_view_range_m:
+            return "out"
+        u = pc[0] * K.fx / pc[2] + K.cx
+        v = pc[1] * K.fy / pc[2] + K.cy
+        if not (m <= u < W - m and m <= v < H - m):
+            return "out"
+        iu, iv = int(u), int(v)
+        win = depth[max(iv - 3, 0) : iv + 4, max(iu - 3, 0) : iu + 4]
+        win = win[(win > 0) & np.isfinite(win)]
+        if win.size == 0:
+            return "out"  # no depth there: no evidence either way
+        if float(np.median(win)) < pc[2] - self.params.occlusion_margin_m:
+            return "hidden"  # something nearer hides it
+        # clearly visible: large enough for the detector, and the whole extent in the image
+        half_u = 0.5 * (e.extent_m or self.params.default_extent_m) * K.fx / pc[2]
+        half_v = 0.5 * (e.extent_m or self.params.default_extent_m) * K.fy / pc[2]
+        if 2.0 * min(half_u, half_v) < self.params.min_view_px:
+            return "centre"
+        if not (m + half_u <= u < W - m - half_u and m + half_v <= v < H - m - half_v):
+            return "centre"
+        return "clear"
 
     def _merge_duplicates(self) -> bool:
         changed = False

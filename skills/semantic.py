@@ -147,13 +147,17 @@ def choose_entry(services: Any, label: str, rejected: list[list[float]], params:
 
 
 class VerifyObject(Skill):
-    """At the goal, look for the target: SUCCESS when perception sees it, FAILURE when it does not.
+    """At the goal, look for the target: SUCCESS when perception sees it, FAILURE when it is not there.
 
     The robot stands at a pose facing ``object_xy``. Over ``frames`` camera frames it runs
     perception (and folds them into D, as ``re_detect`` does); a detection of the label
     whose fused position lies within ``radius_m`` of ``object_xy``, or whose box holds the
-    entry's projected position, confirms it. When none does, D forgets that entry (a close
-    look contradicts it) and the skill fails, so that the mission can try the next one.
+    entry's projected position, confirms it. When none does although the entry's centre was
+    in view and not hidden (``SemanticMap.view``), D forgets that entry (a close look
+    contradicts it) and the skill fails, so that the mission can try the next one. When D
+    lost the entry on the way (re-detection contradicted it) it fails at once. When the
+    entry was never in view from here (a tv above the camera's field of view when the robot
+    stands close), nothing contradicts D: SUCCESS.
     """
 
     type_name = "verify_object"
@@ -171,6 +175,7 @@ class VerifyObject(Skill):
     def initialise(self) -> None:
         self.next_ns = self.require_services().clock.now_ns()
         self.frames = 0
+        self.in_view = 0
         self.feedback_message = "looking for it"
 
     def update(self) -> Status:
@@ -178,6 +183,11 @@ class VerifyObject(Skill):
         label, xy = self.read("target_label"), self.read("object_xy")
         if not label or xy is None:
             self.feedback_message = "nothing to look for"
+            return Status.FAILURE
+        table = services.get("semantic_map")
+        entry = _entry_near(table, label, xy, self.params.radius_m)
+        if entry is None:
+            self.feedback_message = f"D no longer has a {label} near ({xy[0]:.2f}, {xy[1]:.2f}): views on the way contradicted it"
             return Status.FAILURE
         navigator = services.get("navigator")
         navigator.poll()  # standing still: odometry, camera, localization, costmap
@@ -188,31 +198,29 @@ class VerifyObject(Skill):
         if frame is None:
             return Status.RUNNING
         self.next_ns = now + round(NS_PER_S / self.params.rate_hz)
-        table = services.get("semantic_map")
-        entry = _entry_near(table, label, xy, self.params.radius_m)
         T_map_base = se3_from_pose2d(navigator.pose())
+        T_map_camera = T_map_base @ frame.T_base_camera
+        self.in_view += table.view(entry.id, T_map_camera, frame.depth_m, frame.intrinsics) in ("clear", "centre")
         result = services.get("perception").process_full(frame, T_map_base=T_map_base)
         observe_result(services, frame, T_map_base, result)
         self.frames += 1
         for o in result.observations:
             if o.label == label and o.p_map is not None and math.dist(o.p_map[:2], xy) <= self.params.radius_m:
-                self.feedback_message = f"saw the {label} {math.dist(o.p_map[:2], xy):.2f} m from the goal's object"
+                self.feedback_message = f"saw the {label} {math.dist(o.p_map[:2], xy):.2f} m from where D has it"
                 return Status.SUCCESS
-        if entry is not None:
-            target = entry.position_m
-        else:
-            target = (float(xy[0]), float(xy[1]), 0.5)
         for d in result.detections:
-            if d.label == label and _box_holds(d, frame, T_map_base @ frame.T_base_camera, target):
+            if d.label == label and _box_holds(d, frame, T_map_camera, entry.position_m):
                 self.feedback_message = f"saw the {label} where D has it (detector box, frame {self.frames})"
                 return Status.SUCCESS
         if self.frames < self.params.frames:
             self.feedback_message = f"frame {self.frames}: no {label} in sight yet"
             return Status.RUNNING
+        if not self.in_view:
+            self.feedback_message = f"the {label} is not in view from here; nothing contradicts D"
+            return Status.SUCCESS
         self.feedback_message = f"no {label} at ({xy[0]:.2f}, {xy[1]:.2f}) in {self.frames} frames"
-        if self.params.forget and entry is not None:
-            # the entry may have moved a little since object_xy was read; drop the one we came for
-            table.remove(entry.id, now, reason=f"not seen in {self.frames} frames from {self.params.radius_m:.1f} m")
+        if self.params.forget and any(e.id == entry.id for e in table.entries(label, include_tentative=True)):
+            table.remove(entry.id, now, reason=f"not detected in {self.frames} frames that had it in view")
             self.feedback_message += f"; forgot entry #{entry.id}"
         logger.info("verify: %s", self.feedback_message)
         return Status.FAILURE

@@ -247,3 +247,31 @@ def test_one_wide_view_does_not_make_an_entry_large() -> None:
     assert d.association_radius_m(e.extent_m) < 1.0
     d.update([_sized("tv", 3.2, 0.0, 0.8)], 6)  # a second tv 1.2 m away stays its own entry
     assert len(d.entries("tv")) == 2
+
+
+def test_an_entry_a_close_look_contradicts_is_removed_and_the_deletion_published() -> None:
+    tel = MemoryTelemetry()
+    d = SemanticMap(SemanticMapParams(min_observations=1), tel)
+    d.update([obs("tv", 1.0, 0.0), obs("tv", 4.0, 0.0)], 5)
+    first = min(d.entries("tv"), key=lambda e: e.xy[0])
+    gone = d.remove(first.id, 9, reason="not seen from the goal")
+    assert gone.id == first.id and gone.xy == first.xy
+    assert [e.xy[0] for e in d.entries("tv")] == [pytest.approx(4.0)]
+    last = tel.on(TOPIC)[-1]
+    assert [x.id for x in last.deletions] == [f"object-{first.id}"] and len(last.entities) == 1
+    with pytest.raises(InputError, match=f"no entry #{first.id}"):
+        d.remove(first.id, 10)
+
+
+def test_view_says_whether_an_entry_is_clearly_in_view_partly_hidden_or_out() -> None:
+    d = SemanticMap(SemanticMapParams(min_observations=1))
+    d.update([obs("vase", 2.0, 0.0, z=0.5), obs("clock", -2.0, 0.0, z=0.5), obs("couch", 1.0, 0.0, z=0.5)], 1)
+    d.update([MapObservation("couch", 0.8, np.array([1.0, 0.0, 0.5]), extent_m=2.0)], 2)
+    ids = {e.label: e.id for e in d.entries()}
+    T, wall = _camera_looking_along_x(), np.full((480, 640), 3.5, np.float32)
+    assert d.view(ids["vase"], T, wall, K) == "clear"
+    assert d.view(ids["clock"], T, wall, K) == "out"  # behind the camera
+    assert d.view(ids["couch"], T, wall, K) == "centre"  # wider than the image at 1 m
+    assert d.view(ids["vase"], T, np.full((480, 640), 1.5, np.float32), K) == "hidden"
+    with pytest.raises(InputError, match="no entry #99"):
+        d.view(99, T, wall, K)

@@ -1,9 +1,11 @@
-"""``look_up_object`` with several objects of the label: the nearest reachable one, by the navigator's path."""
+"""``look_up_object`` with several objects of the label: the nearest reachable one, by the navigator's path;
+weakly supported entries and rejected candidates are skipped."""
 
 from __future__ import annotations
 
 import numpy as np
 import py_trees
+import pytest
 from py_trees.common import Status
 
 from mapping.grid import OccupancyGrid
@@ -26,7 +28,8 @@ def _two_rooms() -> OccupancyGrid:
     return OccupancyGrid(data, 0.05)
 
 
-def _look_up(nearest: bool) -> list[float]:
+def _services(entries: list[tuple[float, float, int]]) -> Services:
+    """The two rooms, the robot at (3.5, 0.5), and D holding potted plants at (x, y) seen n times each."""
     grid = _two_rooms()
     clock = SimClock()
     start = Pose2D(3.5, 0.5, 0.0)  # bottom right of the left room, next to the wall
@@ -34,18 +37,26 @@ def _look_up(nearest: bool) -> list[float]:
     nav = Navigator(KinematicRobot(grid, clock, start), grid, None, clock,
                     NavigatorParams(odom_in_map=(start.x_m, start.y_m, start.yaw_rad)))
     table = SemanticMap(SemanticMapParams(min_observations=2))
-    # plant A across the wall (1.2 m away as the crow flies, ~7 m by the door), seen more often;
-    # plant B in the robot's room, 3 m away
-    a = MapObservation("potted plant", 0.9, np.array([4.7, 0.5, 0.4]))
-    b = MapObservation("potted plant", 0.6, np.array([0.5, 2.0, 0.4]))
-    for k in range(6):
-        table.update([a, b] if k < 2 else [a], stamp_ns=k)
+    for k in range(max(n for _, _, n in entries)):
+        table.update([MapObservation("potted plant", 0.9 if n > 2 else 0.6, np.array([x, y, 0.4]))
+                      for x, y, n in entries if k < n], stamp_ns=k)
     services.provide("semantic_map", table)
     services.provide("navigator", nav)
     py_trees.blackboard.Blackboard.set("/target_label", "potted plant")
-    skill = LookUpObject("look up", LookUpObject.Params(nearest=nearest))
+    return services
+
+
+def _run(services: Services, **params: object) -> LookUpObject:
+    skill = LookUpObject("look up", LookUpObject.Params(**params))
     skill.setup(services=services)
     skill.tick_once()
+    return skill
+
+
+def _look_up(nearest: bool) -> list[float]:
+    # plant A across the wall (1.2 m away as the crow flies, ~7 m by the door), seen 6 times;
+    # plant B in the robot's room, 3 m away, seen twice
+    skill = _run(_services([(4.7, 0.5, 6), (0.5, 2.0, 2)]), nearest=nearest, min_relative_observations=0.0)
     assert skill.status == Status.SUCCESS, skill.feedback_message
     return py_trees.blackboard.Blackboard.get("/object_xy")
 
@@ -53,3 +64,28 @@ def _look_up(nearest: bool) -> list[float]:
 def test_of_several_objects_the_nearest_reachable_is_looked_up():
     assert _look_up(nearest=True) == [0.5, 2.0]
     assert _look_up(nearest=False) == [4.7, 0.5]  # the most confident one, behind the wall
+
+
+def test_an_entry_seen_far_less_often_than_the_best_is_not_a_candidate():
+    services = _services([(4.7, 0.5, 20), (0.5, 2.0, 4)])  # B: 4 views against A's 20
+    assert _run(services).status == Status.SUCCESS  # default: at least 1/4 of the most-seen
+    assert py_trees.blackboard.Blackboard.get("/object_xy") == pytest.approx([4.7, 0.5])
+    _run(services, min_relative_observations=0.2)
+    assert py_trees.blackboard.Blackboard.get("/object_xy") == [0.5, 2.0]
+
+
+def test_the_next_candidate_skips_the_rejected_ones_and_fails_when_none_is_left():
+    services = _services([(4.7, 0.5, 6), (0.5, 2.0, 6)])
+    assert _run(services).status == Status.SUCCESS
+    assert py_trees.blackboard.Blackboard.get("/object_xy") == [0.5, 2.0]  # the nearer one first
+    py_trees.blackboard.Blackboard.set("/rejected_xy", [])
+    nxt = _run(services, reject_current=True)
+    assert nxt.status == Status.SUCCESS, nxt.feedback_message
+    assert py_trees.blackboard.Blackboard.get("/object_xy") == pytest.approx([4.7, 0.5])
+    assert py_trees.blackboard.Blackboard.get("/rejected_xy") == [[0.5, 2.0]]
+    assert "1 rejected" in nxt.feedback_message
+    last = _run(services, reject_current=True)
+    assert last.status == Status.FAILURE and "no other 'potted plant'" in last.feedback_message
+    assert py_trees.blackboard.Blackboard.get("/object_xy") is None
+    assert py_trees.blackboard.Blackboard.get("/object_found") is False
+    assert np.allclose(py_trees.blackboard.Blackboard.get("/rejected_xy"), [[0.5, 2.0], [4.7, 0.5]])
