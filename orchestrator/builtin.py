@@ -195,7 +195,8 @@ class CheckBlackboard(Skill):
                 self.feedback_message = f"cannot compare '{p.key}'={value!r} {p.op} {p.value!r}: {exc}"
                 return Status.FAILURE
         shown = "unset" if value is self._UNSET else repr(value)
-        self.feedback_message = f"{p.key}={shown} {p.op} {p.value!r}: {'yes' if ok else 'no'}"
+        rhs = "" if p.op in ("is_set", "is_unset", "truthy", "falsy") else f" {p.value!r}"
+        self.feedback_message = f"{p.key}={shown} {p.op}{rhs}: {'yes' if ok else 'no'}"
         return Status.SUCCESS if ok else Status.FAILURE
 
 
