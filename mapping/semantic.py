@@ -5,11 +5,12 @@ with the nearest existing entry of the same label within ``associate_radius_m`` 
 large object, half its extent: the centroid of its visible part moves with the view), or
 starts a new entry. An entry keeps a confidence-weighted running mean of its position,
 its observation count, a confidence and when it was last seen. Entries of one label that
-drift within ``merge_radius_m`` (grown likewise for large objects) of each other are merged. An entry that should be clearly visible
-(its whole extent in the image, spanning at least ``min_view_px`` pixels) and
-not hidden behind something nearer (checked against the depth image) but is not
-detected ``forget_after_misses`` times in a row (and at least half as many times as it was
-seen) is forgotten: repeated views contradict it.
+drift within ``merge_radius_m`` (grown likewise for large objects) of each other are merged.
+An entry that should be clearly visible (:meth:`SemanticMap.view`: its whole extent in the
+image, spanning at least ``min_view_px`` pixels, and not hidden behind something nearer in
+the depth image) but is not detected ``forget_after_misses`` times in a row (and at least
+half as many times as it was seen) is forgotten: repeated views contradict it.
+:meth:`SemanticMap.remove` drops an entry that a close look contradicted.
 
 Each change is published on ``/semantic/objects`` as a ``foxglove.SceneUpdate`` (one cube
 and one text per entry) through the :class:`semnav.telemetry.Telemetry` seam.

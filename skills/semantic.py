@@ -187,7 +187,8 @@ class VerifyObject(Skill):
         table = services.get("semantic_map")
         entry = _entry_near(table, label, xy, self.params.radius_m)
         if entry is None:
-            self.feedback_message = f"D no longer has a {label} near ({xy[0]:.2f}, {xy[1]:.2f}): views on the way contradicted it"
+            self.feedback_message = (f"D no longer has a {label} near ({xy[0]:.2f}, {xy[1]:.2f}): "
+                                     "views on the way contradicted it")
             return Status.FAILURE
         navigator = services.get("navigator")
         navigator.poll()  # standing still: odometry, camera, localization, costmap
@@ -200,7 +201,8 @@ class VerifyObject(Skill):
         self.next_ns = now + round(NS_PER_S / self.params.rate_hz)
         T_map_base = se3_from_pose2d(navigator.pose())
         T_map_camera = T_map_base @ frame.T_base_camera
-        self.in_view += table.view(entry.id, T_map_camera, frame.depth_m, frame.intrinsics) in ("clear", "centre")
+        if table.view(entry.id, T_map_camera, frame.depth_m, frame.intrinsics) in ("clear", "centre"):
+            self.in_view += 1  # frames that could have shown it
         result = services.get("perception").process_full(frame, T_map_base=T_map_base)
         observe_result(services, frame, T_map_base, result)
         self.frames += 1
