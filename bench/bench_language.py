@@ -7,8 +7,8 @@ Figures printed:
   the runtime's backend (onnxruntime graph) and thread count (``--intent-threads``, 1 by
   default), with its peers on the same threads: the torch path and the ONNX graph's other
   precision (int8 / fp32), and the runtime's backend on one thread when ``--intent-threads``
-  is not 1, all alternating command by command; and the keyword baseline; goal <= 15 ms median; ``--breakdown``: where the time goes; ``--spoken 0``:
-  stop after the intent figures;
+  is not 1, all alternating command by command; and the keyword baseline; goal <= 15 ms
+  median; ``--breakdown``: where the time goes; ``--spoken 0``: stop after the intent figures;
 * Whisper tiny.en (int8) real-time factor on espeak-ng speech: the default speech window
   against faster-whisper's own 30 s window (the peer), without the vocabulary prompt and
   greedy (word error rate and label accuracy of each); goal <= 0.3;
@@ -16,7 +16,8 @@ Figures printed:
   classified, the most confident label kept (decode time, classification time, accuracy);
 * response time from the end of speech to a label: the endpointer's silence wait
   (audio time) + recognition + classification (wall time), also for the n-best path;
-  goal <= 0.5 s (the paper's robot took 5.54 s).
+  goal <= 0.5 s (the paper's robot took 5.54 s); ``--peer-threads`` / ``--peer-workers``: a
+  second whisper engine streamed beside the runtime's, utterance by utterance.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ def _breakdown(peers: dict, texts: list[str]) -> None:
         batch = enc.tokenizer([t], padding=True, truncation=True, max_length=enc.max_tokens, return_tensors="pt")
         t1 = time.perf_counter()
         with torch.inference_mode():
-            emb = enc.model.embeddings(input_ids=batch["input_ids"])
+            enc.model.embeddings(input_ids=batch["input_ids"])
             t2 = time.perf_counter()
             hidden = enc.model(input_ids=batch["input_ids"], attention_mask=batch["attention_mask"]).last_hidden_state
             t3 = time.perf_counter()
@@ -88,6 +89,10 @@ def main() -> None:
                         help="whisper recognitions at once (StreamingRecognizer workers) in the response-time runs")
     parser.add_argument("--speculate-ms", type=float, default=None,
                         help="silence before the speculative recognition starts (default: StreamingRecognizer's)")
+    parser.add_argument("--peer-threads", type=int, default=None,
+                        help="also stream every utterance through a peer whisper engine on this many threads "
+                             "(speculative, --alternatives best), alternating with the others")
+    parser.add_argument("--peer-workers", type=int, default=None, help="the peer engine's num_workers")
     parser.add_argument("--intent-threads", type=int, default=DEFAULT_THREADS,
                         help="torch threads for the classifier (the runtime's default); one thread is timed too")
     parser.add_argument("--intent-backend", choices=("auto", "onnx", "onnx-int8", "torch"), default="auto",
@@ -106,7 +111,7 @@ def main() -> None:
     from language.datagen import heldout_set
     from language.evaluate import SPEECH_VOICES, word_error_rate
     from language.intent import IntentClassifier
-    from language.stt import Endpointer, StreamingRecognizer, WhisperSpeechToText
+    from language.stt import Endpointer, WhisperSpeechToText
     from language.tts import TextToSpeech
     from language.vocabulary import KeywordMatcher
 
@@ -213,57 +218,84 @@ def main() -> None:
               f"label accuracy {100 * acc:.1f} % ({len(heard)} commands)")
 
     # Response time, with audio arriving in real time (20 ms chunks, paced by the wall clock):
-    # plain = wait for the endpointer, then recognise; speculative = StreamingRecognizer.
+    # plain = wait for the endpointer, then recognise; speculative = StreamingRecognizer. The
+    # modes (and the peer engine settings, --peer-threads / --peer-workers) alternate utterance
+    # by utterance, in a rotating order, so that all see the same machine.
     speculate = {} if args.speculate_ms is None else {"speculate_after_ms": args.speculate_ms}
     modes = [("endpointer then recognise", False, main_stt), ("speculative (StreamingRecognizer)", True, main_stt)]
     if nbest_stt is not None:
         modes.append((f"speculative, {args.alternatives} best transcripts", True, nbest_stt))
-    for label, speculative, engine in modes:
-        responses, ep_delays, decodes, right, dropped, cancelled = [], [], [], [], [], []
-        settings = ""
-        for (a, sr), e in zip(audio[: args.realtime], spoken, strict=False):
-            stream = np.concatenate([np.zeros(sr // 4, np.float32), a, np.zeros(2 * sr, np.float32)])
-            voiced = np.flatnonzero(np.abs(a) > 0.01)
-            speech_end_s = (sr // 4 + voiced[-1]) / sr
-            ep = Endpointer(sr)
-            rec = StreamingRecognizer(engine, ep, **speculate) if speculative else None
-            if rec is not None:
-                settings = f", speculation after {rec.speculate_after_ms:.0f} ms, {rec.workers} worker(s)"
-            chunk = sr // 50
-            t0 = time.perf_counter()
-            heard = None
-            for start in range(0, stream.size, chunk):
-                due = t0 + (start + chunk) / sr
-                time.sleep(max(0.0, due - time.perf_counter()))
-                piece = stream[start:start + chunk]
-                if rec is not None:
-                    heard = rec.feed(piece)
-                    if heard is not None:
-                        break
-                elif ep.feed(piece):
-                    ep_delays.append((start + chunk) / sr - speech_end_s)
-                    heard = main_stt.transcribe(ep.utterance(), 16000)
-                    break
-            if heard is not None:
-                texts = [t for t, _ in heard.alternatives]
-                result = clf.classify_alternatives(texts) if len(texts) > 1 else clf.classify(heard.text)
-                responses.append(time.perf_counter() - (t0 + speech_end_s))
-                decodes.append(heard.decode_s)
-                right.append(result.label == e.label)
-            if rec is not None:
-                rec.close()  # waits for a dropped guess still running, outside the timing
-                dropped.append(rec.dropped)
-                cancelled.append(rec.cancelled)
-        extra = f", end-of-speech detection median {statistics.median(ep_delays):.2f} s" if ep_delays else ""
-        extra += (f", recognition wall time median {statistics.median(decodes):.2f} s, endpointer silence "
-                  f"{Endpointer(16000).min_silence_ms:.0f} ms{settings}")
-        if dropped:
-            extra += (f", guesses dropped (speech resumed) {np.mean(dropped):.2f} per utterance, "
-                      f"{np.mean(cancelled):.2f} of them before they ran")
+    if args.peer_threads is not None or args.peer_workers is not None:
+        threads = args.peer_threads or args.threads
+        workers = args.peer_workers or args.stt_workers
+        peer = WhisperSpeechToText(cpu_threads=threads, num_workers=workers, alternatives=max(1, args.alternatives))
+        peer.transcribe(*audio[0])
+        modes.append((f"speculative, {peer.alternatives} best transcripts, PEER whisper {threads} thread(s) "
+                      f"{workers} worker(s)", True, peer))
+    records: dict[str, list[dict]] = {label: [] for label, _, _ in modes}
+    for k, ((a, sr), e) in enumerate(zip(audio[: args.realtime], spoken, strict=False)):
+        for label, speculative, engine in modes[k % len(modes):] + modes[: k % len(modes)]:
+            records[label].append(_stream_once(a, sr, e, clf, engine, speculative, speculate))
+    for label, _, engine in modes:
+        rows = [r for r in records[label] if r["response_s"] is not None]
+        responses = [r["response_s"] for r in rows]
+        extra = ""
+        if rows and rows[0]["ep_delay_s"] is not None:
+            extra = f", end-of-speech detection median {statistics.median([r['ep_delay_s'] for r in rows]):.2f} s"
+        extra += (f", recognition wall time median {statistics.median([r['decode_s'] for r in rows]):.2f} s, "
+                  f"CPU {statistics.median([r['cpu_s'] for r in records[label]]):.2f} s per utterance (whole "
+                  f"stream: VAD, every guess, classification), endpointer silence "
+                  f"{Endpointer(16000).min_silence_ms:.0f} ms, whisper {getattr(engine, 'num_workers', 1)} "
+                  f"worker(s){records[label][0]['settings']}")
+        if records[label][0]["dropped"] is not None:
+            extra += (f", guesses dropped (speech resumed) {np.mean([r['dropped'] for r in records[label]]):.2f} "
+                      f"per utterance, {np.mean([r['cancelled'] for r in records[label]]):.2f} of them before they "
+                      f"ran")
         print(f"response time end of speech -> label, {label}, {len(responses)} utterances in real time: "
               f"median {statistics.median(responses):.2f} s, p95 {_pct(responses, 95):.2f} s "
-              f"(goal <= 0.5 s; paper 5.54 s), labels right {sum(right)}/{len(right)}{extra}, "
+              f"(goal <= 0.5 s; paper 5.54 s), labels right {sum(r['right'] for r in rows)}/{len(rows)}{extra}, "
               f"load average {os.getloadavg()[0]:.1f}")
+
+
+def _stream_once(a: np.ndarray, sr: int, e: object, clf: object, engine: object, speculative: bool,
+                 speculate: dict) -> dict:
+    """One utterance streamed in real time through the endpointer (and StreamingRecognizer)."""
+    from language.stt import Endpointer, StreamingRecognizer
+
+    stream = np.concatenate([np.zeros(sr // 4, np.float32), a, np.zeros(2 * sr, np.float32)])
+    voiced = np.flatnonzero(np.abs(a) > 0.01)
+    speech_end_s = (sr // 4 + voiced[-1]) / sr
+    ep = Endpointer(sr)
+    rec = StreamingRecognizer(engine, ep, **speculate) if speculative else None
+    settings = f", speculation after {rec.speculate_after_ms:.0f} ms" if rec is not None else ""
+    chunk = sr // 50
+    record: dict = {"response_s": None, "ep_delay_s": None, "settings": settings, "dropped": None}
+    c0 = time.process_time()
+    t0 = time.perf_counter()
+    heard = None
+    for start in range(0, stream.size, chunk):
+        due = t0 + (start + chunk) / sr
+        time.sleep(max(0.0, due - time.perf_counter()))
+        piece = stream[start:start + chunk]
+        if rec is not None:
+            heard = rec.feed(piece)
+            if heard is not None:
+                break
+        elif ep.feed(piece):
+            record["ep_delay_s"] = (start + chunk) / sr - speech_end_s
+            heard = engine.transcribe(ep.utterance(), 16000)
+            break
+    if heard is not None:
+        texts = [t for t, _ in heard.alternatives]
+        result = clf.classify_alternatives(texts) if len(texts) > 1 else clf.classify(heard.text)
+        record["response_s"] = time.perf_counter() - (t0 + speech_end_s)
+        record["decode_s"] = heard.decode_s
+        record["right"] = result.label == e.label
+    if rec is not None:
+        rec.close()  # waits for a dropped guess still running, outside the timing
+        record["dropped"], record["cancelled"] = rec.dropped, rec.cancelled
+    record["cpu_s"] = time.process_time() - c0
+    return record
 
 
 if __name__ == "__main__":

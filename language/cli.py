@@ -246,7 +246,8 @@ def _run_speech_data(args: argparse.Namespace) -> int:
 # --- train confusions ----------------------------------------------------------------------
 def _configure_confusions(p: argparse.ArgumentParser) -> None:
     p.add_argument("--spoken", nargs="+", type=Path, default=None, metavar="FILE",
-                   help="spoken training commands to mine (default: every committed language/data/spoken_commands*.jsonl)")
+                   help="spoken training commands to mine "
+                        "(default: every committed language/data/spoken_commands*.jsonl)")
     p.add_argument("--out", type=Path, default=None,
                    help="where to write the table (default: language/data/stt_confusions.json)")
 
@@ -299,6 +300,9 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
                    help="also score this head on the same sets and, for --speech, the very same transcripts")
     p.add_argument("--json", type=Path, default=None, help="also write all figures to this JSON file")
     _add_backend(p)
+    p.add_argument("--also-backend", choices=("onnx", "onnx-int8", "torch"), default=None,
+                   help="also score the same head run by this backend (with --also-weights: that head) on the same "
+                        "sets and the very same transcripts")
 
 
 def _print_scores(console: object, title: str, results: dict[str, object]) -> None:
@@ -330,8 +334,11 @@ def _run_eval(args: argparse.Namespace) -> int:
     other = None
     try:
         classifier = IntentClassifier.load(args.weights, backend=args.backend)
-        if args.also_weights is not None:
-            other = IntentClassifier.load(args.also_weights, backend=args.backend)
+        if args.also_weights is not None or args.also_backend is not None:
+            other = IntentClassifier.load(args.also_weights if args.also_weights is not None else args.weights,
+                                          backend=args.also_backend or args.backend)
+            other_name = (args.also_weights.name if args.also_weights is not None else "") + (
+                f" ({other.backend})" if args.also_backend is not None else "")
         if args.huric is not None:
             huric = huric_examples(args.huric)
             huric_other = huric_examples(args.huric, with_target=False)
@@ -351,7 +358,7 @@ def _run_eval(args: argparse.Namespace) -> int:
             continue
         results = evaluate_text(classifier, examples)
         if other is not None:
-            results[f"classifier {args.also_weights.name}"] = evaluate_text(other, examples)["classifier"]
+            results[f"classifier{' ' + other_name.strip()}"] = evaluate_text(other, examples)["classifier"]
         _print_scores(console, f"{name}: {len(examples)} commands", results)
         figures[name] = {k: v.as_dict() for k, v in results.items()}
     if args.speech > 0:
@@ -378,7 +385,7 @@ def _run_eval(args: argparse.Namespace) -> int:
                                      use_alternatives=args.alternatives > 1)
         reports = {"whisper + classifier": report}
         if other is not None:
-            reports[f"whisper + {args.also_weights.name}"] = rescore_speech(report, other, args.alternatives > 1)
+            reports[f"whisper + {other_name.strip()}"] = rescore_speech(report, other, args.alternatives > 1)
         _print_scores(console, f"from synthesized speech: {len(examples)} commands, WER "
                       f"{100 * report.wer:.1f} %, STT real-time factor {report.real_time_factor:.2f}",
                       {k: r.scores for k, r in reports.items()})

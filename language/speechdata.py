@@ -279,9 +279,7 @@ def mine_confusions(commands: Sequence[SpokenCommand]) -> ConfusionMining:
     a phrase changed and that word is a phrase of the class itself ("flower vase" heard
     "flower maze"), the word's own substitution is counted as well ("vase" → "maze").
     """
-    from language.vocabulary import OTHER_THINGS, PLACES, KeywordMatcher
-
-    from language.vocabulary import OBJECT_WORDS
+    from language.vocabulary import OBJECT_WORDS, OTHER_THINGS, PLACES, KeywordMatcher
 
     matcher = KeywordMatcher()
     known = frozenset(w for p in (*OTHER_THINGS, *PLACES) for w in _words(p))
