@@ -89,6 +89,9 @@ def main() -> None:
                         help="whisper recognitions at once (StreamingRecognizer workers) in the response-time runs")
     parser.add_argument("--speculate-ms", type=float, default=None,
                         help="silence before the speculative recognition starts (default: StreamingRecognizer's)")
+    parser.add_argument("--quiet-ms", type=float, default=None,
+                        help="StreamingRecognizer's quiet_after_ms (0: off; default: its default); the 5-best "
+                             "mode is also streamed with the rule switched the other way, as its peer")
     parser.add_argument("--peer-threads", type=int, default=None,
                         help="also stream every utterance through a peer whisper engine on this many threads "
                              "(speculative, --alternatives best), alternating with the others")
@@ -111,7 +114,7 @@ def main() -> None:
     from language.datagen import heldout_set
     from language.evaluate import SPEECH_VOICES, word_error_rate
     from language.intent import IntentClassifier
-    from language.stt import Endpointer, WhisperSpeechToText
+    from language.stt import Endpointer, StreamingRecognizer, WhisperSpeechToText
     from language.tts import TextToSpeech
     from language.vocabulary import KeywordMatcher
 
@@ -221,22 +224,32 @@ def main() -> None:
     # plain = wait for the endpointer, then recognise; speculative = StreamingRecognizer. The
     # modes (and the peer engine settings, --peer-threads / --peer-workers) alternate utterance
     # by utterance, in a rotating order, so that all see the same machine.
-    speculate = {} if args.speculate_ms is None else {"speculate_after_ms": args.speculate_ms}
-    modes = [("endpointer then recognise", False, main_stt), ("speculative (StreamingRecognizer)", True, main_stt)]
+    speculate: dict = {} if args.speculate_ms is None else {"speculate_after_ms": args.speculate_ms}
+    if args.quiet_ms is not None:
+        speculate["quiet_after_ms"] = args.quiet_ms if args.quiet_ms > 0 else None
+    modes = [("endpointer then recognise", False, main_stt, speculate),
+             ("speculative (StreamingRecognizer)", True, main_stt, speculate)]
     if nbest_stt is not None:
-        modes.append((f"speculative, {args.alternatives} best transcripts", True, nbest_stt))
+        modes.append((f"speculative, {args.alternatives} best transcripts", True, nbest_stt, speculate))
+        # the peer of the speculation rule: the same engine with the quiet-pause start switched the other way
+        probe = StreamingRecognizer(nbest_stt, Endpointer(16000))
+        quiet_now = speculate.get("quiet_after_ms", probe.quiet_after_ms)
+        probe.close()
+        other = dict(speculate, quiet_after_ms=None if quiet_now is not None else 32.0)
+        modes.append((f"speculative, {args.alternatives} best transcripts, PEER quiet-pause start "
+                      f"{'off' if quiet_now is not None else '32 ms'}", True, nbest_stt, other))
     if args.peer_threads is not None or args.peer_workers is not None:
         threads = args.peer_threads or args.threads
         workers = args.peer_workers or args.stt_workers
         peer = WhisperSpeechToText(cpu_threads=threads, num_workers=workers, alternatives=max(1, args.alternatives))
         peer.transcribe(*audio[0])
         modes.append((f"speculative, {peer.alternatives} best transcripts, PEER whisper {threads} thread(s) "
-                      f"{workers} worker(s)", True, peer))
-    records: dict[str, list[dict]] = {label: [] for label, _, _ in modes}
+                      f"{workers} worker(s)", True, peer, speculate))
+    records: dict[str, list[dict]] = {label: [] for label, *_ in modes}
     for k, ((a, sr), e) in enumerate(zip(audio[: args.realtime], spoken, strict=False)):
-        for label, speculative, engine in modes[k % len(modes):] + modes[: k % len(modes)]:
-            records[label].append(_stream_once(a, sr, e, clf, engine, speculative, speculate))
-    for label, _, engine in modes:
+        for label, speculative, engine, options in modes[k % len(modes):] + modes[: k % len(modes)]:
+            records[label].append(_stream_once(a, sr, e, clf, engine, speculative, options))
+    for label, _, engine, _ in modes:
         rows = [r for r in records[label] if r["response_s"] is not None]
         responses = [r["response_s"] for r in rows]
         extra = ""
@@ -267,7 +280,10 @@ def _stream_once(a: np.ndarray, sr: int, e: object, clf: object, engine: object,
     speech_end_s = (sr // 4 + voiced[-1]) / sr
     ep = Endpointer(sr)
     rec = StreamingRecognizer(engine, ep, **speculate) if speculative else None
-    settings = f", speculation after {rec.speculate_after_ms:.0f} ms" if rec is not None else ""
+    settings = ""
+    if rec is not None:
+        settings = f", speculation after {rec.speculate_after_ms:.0f} ms" + (
+            f" ({rec.quiet_after_ms:.0f} ms in a quiet pause)" if rec.quiet_after_ms is not None else "")
     chunk = sr // 50
     record: dict = {"response_s": None, "ep_delay_s": None, "settings": settings, "dropped": None}
     c0 = time.process_time()

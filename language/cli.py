@@ -332,6 +332,7 @@ def _run_eval(args: argparse.Namespace) -> int:
     huric: list = []
     huric_other: list = []
     other = None
+    other_name = ""
     try:
         classifier = IntentClassifier.load(args.weights, backend=args.backend)
         if args.also_weights is not None or args.also_backend is not None:
@@ -390,7 +391,7 @@ def _run_eval(args: argparse.Namespace) -> int:
                       f"{100 * report.wer:.1f} %, STT real-time factor {report.real_time_factor:.2f}",
                       {k: r.scores for k, r in reports.items()})
         for name, r in reports.items():
-            key = "speech" if r is report else f"speech {args.also_weights.name}"  # type: ignore[union-attr]
+            key = "speech" if r is report else f"speech {other_name.strip()}"
             figures[key] = r.as_dict()
             by_voice = figures[key]["label_accuracy_by_voice"]  # type: ignore[index]
             console.print(f"{name}: label accuracy by voice: "

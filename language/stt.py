@@ -651,6 +651,7 @@ class Endpointer:
     _voiced_frames: int = field(init=False, default=0)
     _start: int | None = field(init=False, default=None)
     _done: bool = field(init=False, default=False)
+    _noise_rms: float | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         if isinstance(self.sample_rate_hz, bool) or not _MIN_RATE_HZ <= int(self.sample_rate_hz) <= _MAX_RATE_HZ:
@@ -679,6 +680,20 @@ class Endpointer:
         self._voiced_frames = 0
         self._start = None
         self._done = False
+        self._noise_rms = None
+
+    @property
+    def noise_rms(self) -> float | None:
+        """RMS level of the audio before the speech (the pre-roll's median frame); None before
+        speech starts or when nothing was heard before it."""
+        return self._noise_rms
+
+    def trailing_silence_rms(self) -> float:
+        """The loudest RMS level among the frames since the last speech frame (0 when there are none)."""
+        if self._start is None or not self._silence_frames:
+            return 0.0
+        tail = self._frames[-self._silence_frames:]
+        return max(float(np.sqrt(np.mean(np.square(f, dtype=np.float64)))) for f in tail)
 
     @property
     def silence_ms(self) -> float:
@@ -720,6 +735,9 @@ class Endpointer:
                 self._speech_frames = self._speech_frames + 1 if is_speech else 0
                 if self._speech_frames >= need_speech:
                     self._start = max(0, len(self._frames) - self._speech_frames - pre_roll)
+                    before = self._frames[self._start:len(self._frames) - self._speech_frames]
+                    self._noise_rms = float(np.median([np.sqrt(np.mean(np.square(f, dtype=np.float64)))
+                                                       for f in before])) if before else None
                 elif len(self._frames) > pre_roll + need_speech:
                     del self._frames[0]  # keep only what a later start could need
             else:
@@ -765,21 +783,41 @@ class StreamingRecognizer:
         workers: guesses that may run at once (a dropped one still running need not delay
             the next); None: the engine's ``num_workers`` (1 if it has none). More than the
             engine runs at once only queues them inside it.
+        quiet_after_ms: an earlier start, for a pause that is plainly silent: the guess starts
+            after this much silence when every frame of it is at most ``quiet_ratio`` times
+            as loud as the audio before the speech (:attr:`Endpointer.noise_rms`; at least
+            ``quiet_floor_rms``). The 32 ms guess of ``speculate_after_ms`` lost accuracy
+            because Silero calls the faint tail of a last sound silence; a tail that is as
+            quiet as the room holds nothing of the word, so the guess is made of the same
+            speech as one 32 ms later. None: only ``speculate_after_ms``.
+        quiet_ratio: see ``quiet_after_ms``.
+        quiet_floor_rms: the quietest level that counts as the room's (full scale 1.0);
+            -80 dBFS, so that digital silence after synthesized speech counts as quiet.
     """
 
     def __init__(self, stt: SpeechToText, endpointer: Endpointer, speculate_after_ms: float = 64.0,
-                 workers: int | None = None) -> None:
+                 workers: int | None = None, *, quiet_after_ms: float | None = None, quiet_ratio: float = 2.0,
+                 quiet_floor_rms: float = 1e-4) -> None:
         if speculate_after_ms >= endpointer.min_silence_ms:
             raise ConfigError(
                 f"speculate_after_ms ({speculate_after_ms}) must be below the endpointer's "
                 f"min_silence_ms ({endpointer.min_silence_ms})"
             )
+        if quiet_after_ms is not None and not 0.0 < quiet_after_ms <= speculate_after_ms:
+            raise ConfigError(f"quiet_after_ms ({quiet_after_ms}) must be above 0 and at most "
+                              f"speculate_after_ms ({speculate_after_ms})")
+        if not quiet_ratio >= 1.0 or not quiet_floor_rms >= 0.0:
+            raise ConfigError(f"quiet_ratio must be at least 1 and quiet_floor_rms at least 0, got {quiet_ratio} "
+                              f"and {quiet_floor_rms}")
         workers = int(getattr(stt, "num_workers", 1)) if workers is None else workers
         if not 1 <= workers <= 8:
             raise ConfigError(f"workers must be between 1 and 8, got {workers}")
         self.stt = stt
         self.endpointer = endpointer
         self.speculate_after_ms = speculate_after_ms
+        self.quiet_after_ms = quiet_after_ms
+        self.quiet_ratio = quiet_ratio
+        self.quiet_floor_rms = quiet_floor_rms
         self.workers = workers
         self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="stt")
         self._guess: Future[Transcript] | None = None
@@ -787,6 +825,7 @@ class StreamingRecognizer:
         self.speculations = 0  # guesses started
         self.dropped = 0  # guesses dropped because speech resumed
         self.cancelled = 0  # dropped ones that had not started, so never ran
+        self.quiet_starts = 0  # guesses started early, in a quiet pause (quiet_after_ms)
 
     def submit(self, chunk: np.ndarray) -> Future[Transcript] | None:
         """Add a microphone chunk without waiting: once the utterance has ended, the future transcript.
@@ -801,14 +840,25 @@ class StreamingRecognizer:
             self.cancelled += int(self._guess.cancel())
             self._guess = None
         if not ended:
-            if ep.silence_ms >= self.speculate_after_ms and self._guess is None:
-                self._guess = self._pool.submit(self.stt.transcribe, ep.utterance(), SAMPLE_RATE_HZ)
-                self._guess_voiced = ep.voiced_frames
-                self.speculations += 1
+            if self._guess is None and ep.silence_ms > 0.0:
+                early = not ep.silence_ms >= self.speculate_after_ms and self._quiet_pause()
+                if early or ep.silence_ms >= self.speculate_after_ms:
+                    self._guess = self._pool.submit(self.stt.transcribe, ep.utterance(), SAMPLE_RATE_HZ)
+                    self._guess_voiced = ep.voiced_frames
+                    self.speculations += 1
+                    self.quiet_starts += int(early)
             return None
         if self._guess is None:
             self._guess = self._pool.submit(self.stt.transcribe, ep.utterance(), SAMPLE_RATE_HZ)
         return self._guess
+
+    def _quiet_pause(self) -> bool:
+        """The pause has lasted ``quiet_after_ms`` and every frame of it is as quiet as the room."""
+        ep = self.endpointer
+        if self.quiet_after_ms is None or ep.silence_ms < self.quiet_after_ms:
+            return False
+        room = max(self.quiet_ratio * (ep.noise_rms or 0.0), self.quiet_floor_rms)
+        return ep.trailing_silence_rms() <= room
 
     def feed(self, chunk: np.ndarray) -> Transcript | None:
         """Add a microphone chunk; the transcript once the utterance has ended (waits for it), else None."""

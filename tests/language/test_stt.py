@@ -248,3 +248,36 @@ def test_with_two_workers_the_answer_does_not_wait_for_a_dropped_guess(whisper, 
     rec.close()
     with pytest.raises(ConfigError, match="workers must be between 1 and 8"):
         StreamingRecognizer(whisper, Endpointer(rate), workers=0)
+
+
+def test_a_quiet_pause_starts_the_guess_early_a_noisy_one_does_not(whisper, voice: TextToSpeech) -> None:
+    from language.stt import StreamingRecognizer
+
+    speech, rate = voice.synthesize("take me to the refrigerator", voice="en-us", rate_wpm=160)
+    speech = speech[: np.flatnonzero(np.abs(speech) > 0.01)[-1] + 1]
+    rng = np.random.default_rng(0)
+    room = 0.002  # RMS of the room's noise before the speech (about -54 dBFS)
+    started = {}
+    for after in (room, 5 * room):  # as quiet as the room after the speech, and five times louder
+        stream = np.concatenate([room * rng.standard_normal(rate // 2), speech,
+                                 after * rng.standard_normal(2 * rate)]).astype(np.float32)
+        ep = Endpointer(rate)
+        rec = StreamingRecognizer(whisper, ep, quiet_after_ms=32.0)
+        chunk, silence_at_start = rate // 50, None
+        for start in range(0, stream.size, chunk):
+            before = rec.speculations
+            future = rec.submit(stream[start:start + chunk])
+            if rec.speculations > before:
+                silence_at_start = ep.silence_ms
+            if future is not None:
+                break
+        assert future is not None and "refrigerator" in future.result(timeout=60).text.lower()
+        rec.close()
+        assert ep.noise_rms == pytest.approx(room, rel=0.3)  # resampled to 16 kHz: a little lower
+        started[after] = (silence_at_start, rec.quiet_starts)
+    assert started[room][0] == pytest.approx(32.0) and started[room][1] >= 1  # the last guess started early
+    assert started[5 * room][0] == pytest.approx(64.0)  # noise after the speech: the last one after the usual 64 ms
+    with pytest.raises(ConfigError, match="quiet_after_ms .* must be above 0 and at most speculate_after_ms"):
+        StreamingRecognizer(whisper, Endpointer(rate), quiet_after_ms=80.0)
+    with pytest.raises(ConfigError, match="quiet_ratio must be at least 1"):
+        StreamingRecognizer(whisper, Endpointer(rate), quiet_after_ms=32.0, quiet_ratio=0.5)
