@@ -174,6 +174,15 @@ class SimRobot:
         self.ground_truth._last_frame = (frame.stamp_ns, rendered)
         return RGBDFrame(frame.stamp_ns, color, depth, self._intrinsics, self._T_base_camera.copy())
 
+    def start_camera(self) -> None:
+        """Get the camera ready now (what starting the RealSense stream is to the real robot).
+
+        The renderer is otherwise built on the first frame read (0.1-0.4 s in the AWS worlds),
+        which would then land in whatever the caller was timing: the mission's first driving
+        tick, inside its response time.
+        """
+        self._renderer_for_world()
+
     def faults(self) -> list[Fault]:
         out, self._faults = self._faults, []
         return out

@@ -221,6 +221,7 @@ def prepare_sim(services: Any, world: Any, *, say: str | None, start: Pose2D | N
     config = SimConfig(camera=CameraConfig(rate_hz=SIM_CAMERA_HZ))
     robot = SimRobot(world, services.clock, np.random.default_rng(rng.integers(2**63)), config=config,
                      start_pose=start)
+    robot.start_camera()
     services.robot = robot
     if say:
         commander = Commander(robot.microphone, np.random.default_rng(rng.integers(2**63)))

@@ -172,6 +172,10 @@ class VerifyObject(Skill):
     params: Params
     READS = {"target_label": str, "object_xy": list}
 
+    def setup(self, **kwargs: Any) -> None:
+        super().setup(**kwargs)
+        _load_perception(self)
+
     def initialise(self) -> None:
         self.next_ns = self.require_services().clock.now_ns()
         self.frames = 0
@@ -228,6 +232,13 @@ class VerifyObject(Skill):
         return Status.FAILURE
 
 
+def _load_perception(skill: Skill) -> None:
+    """Load perception and D in ``setup`` (the detector takes a while): not in the first tick that sees."""
+    if skill.services is not None:
+        skill.services.get("perception")
+        skill.services.get("semantic_map")
+
+
 def _entry_near(table: Any, label: str, xy: Any, radius_m: float) -> Any:
     """D's entry of ``label`` nearest to ``xy`` within ``radius_m`` (tentative ones included), or None."""
     near = [e for e in table.entries(label, include_tentative=True) if math.dist(e.xy, xy) <= radius_m]
@@ -273,6 +284,10 @@ class ReDetect(Skill):
     params: Params
     READS = {"target_label": str, "object_xy": list}
     WRITES = {"object_xy": list}
+
+    def setup(self, **kwargs: Any) -> None:
+        super().setup(**kwargs)
+        _load_perception(self)
 
     def initialise(self) -> None:
         self.next_ns = self.require_services().clock.now_ns()
