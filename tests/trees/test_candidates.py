@@ -19,7 +19,7 @@ def test_a_wrong_entry_is_forgotten_on_arrival_and_the_next_one_is_reached(missi
     m = mission("Hi robot, can you take me to the tv?", WEST_ROOM)
     table = m.services.get("semantic_map")
     true_tv = table.query("tv")
-    for k in range(12):  # a false detection seen 12 times (the real tv: 39), nearer to the robot
+    for k in range(true_tv.n_observations // 2):  # a false detection seen half as often, nearer to the robot
         table.update([MapObservation("tv", 0.9, np.array([*FALSE_TV, 0.4]))], stamp_ns=k)
     false_id = next(e.id for e in table.entries("tv") if math.dist(e.xy, FALSE_TV) < 0.1)
     status = m.run(150.0)
