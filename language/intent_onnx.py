@@ -41,6 +41,10 @@ EXPORT_FORMAT = "semnav-intent-onnx-1"
 
 OPSET = 17
 
+KEEP_GRAPHS = 4
+"""Graphs kept in the cache folder: after an export, the least recently used beyond these are removed
+(each is about 95 MB; every newly trained head makes one)."""
+
 CHECK_COMMANDS = ("hi", "take me to the fridge please", "could you find the teddy bear for me in the bedroom")
 """Commands every load classifies with both paths; different lengths, so padding is exercised."""
 
@@ -146,6 +150,7 @@ def export_graph(encoder: Encoder, head: TextCNN, path: Path, precision: str = "
             from onnxruntime.quantization import QuantType, quantize_dynamic
 
             quantize_dynamic(tmp, tmp, weight_type=QuantType.QInt8, per_channel=True, op_types_to_quantize=["MatMul"])
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; the cache may be shared
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -197,6 +202,7 @@ class OnnxIntentGraph:
                         f"writable or point SEMNAV_CACHE at another one (or load with backend='torch')"
                     ) from exc
                 _write_note(path, encoder)
+                _prune(folder, keep=KEEP_GRAPHS)
             try:
                 graph = cls(_session(ort, path, threads), path, min_tokens, precision)
             except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own types for a bad file
@@ -206,6 +212,10 @@ class OnnxIntentGraph:
                 continue
             worst = graph.disagreement(encoder, head)
             if worst <= tolerance:
+                try:
+                    os.utime(path)  # most recently used: the last one pruned
+                except OSError:
+                    pass
                 return graph
             if attempt == "exported":
                 raise ModelError(
@@ -256,6 +266,18 @@ def _session(ort: Any, path: Path, threads: int | None) -> Any:
     options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
     return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+
+
+def _prune(folder: Path, keep: int) -> None:
+    """Remove the least recently used graphs (and their notes) beyond the ``keep`` newest."""
+    graphs = sorted(folder.glob("intent-*.onnx"), key=lambda p: p.stat().st_mtime, reverse=True)
+    for old in graphs[keep:]:
+        try:
+            old.unlink()
+            old.with_suffix(".json").unlink(missing_ok=True)
+            log.info("removed the least recently used ONNX graph %s", old)
+        except OSError as exc:
+            log.debug("cannot remove %s: %s", old, exc)
 
 
 def _write_note(path: Path, encoder: Encoder) -> None:

@@ -207,6 +207,9 @@ class WhisperSpeechToText:
         tail_s: silence kept after the speech when ``window="speech"``.
         alternatives: how many of the beam's best transcripts to return in
             :attr:`Transcript.alternatives` (``window="speech"`` only; at most ``beam_size``).
+        end_pad_s: digital silence appended to the audio before it is trimmed to the speech
+            (``window="speech"`` only), so that a guess made 32 or 64 ms into a pause and a
+            whole recording end the speech alike; 0: none.
         timer: monotonic seconds for ``decode_s`` (default ``time.perf_counter``).
     """
 
@@ -228,6 +231,7 @@ class WhisperSpeechToText:
         window: str = "speech",
         tail_s: float = 1.0,
         alternatives: int = 1,
+        end_pad_s: float = 0.0,
         timer: Callable[[], float] = time.perf_counter,
     ) -> None:
         try:
@@ -245,6 +249,8 @@ class WhisperSpeechToText:
             raise ConfigError(f"unknown whisper window '{window}' (known: {', '.join(self.WINDOWS)})")
         if not 0.0 <= tail_s <= 10.0:
             raise ConfigError(f"tail_s must be between 0 and 10 seconds, got {tail_s}")
+        if not 0.0 <= end_pad_s <= 2.0:
+            raise ConfigError(f"end_pad_s must be between 0 and 2 seconds, got {end_pad_s}")
         if not 1 <= alternatives <= beam_size:
             raise ConfigError(f"alternatives must be between 1 and beam_size ({beam_size}), got {alternatives}")
         try:
@@ -263,6 +269,7 @@ class WhisperSpeechToText:
         self.window = window
         self.tail_s = tail_s
         self.alternatives = alternatives
+        self.end_pad_s = end_pad_s
         self._timer = timer
         if window == "speech":
             self._decoder = _SpeechWindowDecoder(self.model, self.initial_prompt, language)
@@ -273,6 +280,8 @@ class WhisperSpeechToText:
         audio_s = samples.size / SAMPLE_RATE_HZ
         t0 = self._timer()
         if self.window == "speech":
+            if self.end_pad_s > 0.0:
+                samples = np.concatenate([samples, np.zeros(round(self.end_pad_s * SAMPLE_RATE_HZ), np.float32)])
             speech = _trim_to_speech(samples) if self.vad_filter else samples
             if speech.size == 0:
                 return Transcript("", 0.0, self.language, audio_s, self._timer() - t0, (), self.type_name)

@@ -61,9 +61,10 @@ def test_cached_graph_is_reused_and_keyed_by_the_weights(classifier: IntentClass
     path = classifier.graph.path
     assert path.parent == onnx_cache and path.is_file()
     assert path.name == f"intent-{graph_key(classifier.encoder, classifier.head)}.onnx"
-    stamp = path.stat().st_mtime_ns
+    assert path.stat().st_mode & 0o777 == 0o644  # readable by whoever shares the cache
+    inode = path.stat().st_ino
     again = OnnxIntentGraph.load(classifier.encoder, classifier.head, cache_dir=onnx_cache)
-    assert again.path == path and path.stat().st_mtime_ns == stamp  # read, not exported again
+    assert again.path == path and path.stat().st_ino == inode  # read, not exported again (that renames a new file)
     import copy
 
     import torch
@@ -83,7 +84,8 @@ def test_broken_or_stale_cache_is_exported_again(classifier: IntentClassifier, t
     assert "cannot be opened" in caplog.text and "exporting it again" in caplog.text
     assert graph.disagreement(classifier.encoder, classifier.head) < 1e-4
 
-    # A graph of other weights under this key (a stale or tampered file) is caught by the check.
+    # A graph of other weights under a head's key (a stale or tampered file) is caught by the check:
+    # here the shipped head's graph, filed under the key of a head with another bias.
     import copy
 
     import torch
@@ -91,13 +93,14 @@ def test_broken_or_stale_cache_is_exported_again(classifier: IntentClassifier, t
     other = copy.deepcopy(classifier.head)
     with torch.no_grad():
         other.fc2.bias[3] += 5.0
-    stale = OnnxIntentGraph.load(classifier.encoder, other, cache_dir=tmp_path / "other")
-    key_path.write_bytes(stale.path.read_bytes())
+    stale = tmp_path / "other" / f"intent-{graph_key(classifier.encoder, other)}.onnx"
+    stale.parent.mkdir()
+    stale.write_bytes(classifier.graph.path.read_bytes())
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="language.intent_onnx"):
-        graph = OnnxIntentGraph.load(classifier.encoder, classifier.head, cache_dir=tmp_path)
+        graph = OnnxIntentGraph.load(classifier.encoder, other, cache_dir=stale.parent)
     assert "disagrees with the torch model" in caplog.text
-    assert graph.disagreement(classifier.encoder, classifier.head) < 1e-4
+    assert graph.path == stale and graph.disagreement(classifier.encoder, other) < 1e-4
 
 
 def test_unwritable_cache_says_what_to_do_or_falls_back_to_torch(tmp_path: Path,
@@ -123,3 +126,18 @@ def test_int8_graph_is_close_to_torch(torch_classifier, onnx_cache: Path) -> Non
         assert a.probability == pytest.approx(b.probability, abs=0.1)  # int8: 0.08 seen
     with pytest.raises(ModelError, match="precision must be one of fp32, int8"):
         OnnxIntentGraph.load(clf.encoder, clf.head, precision="int4", cache_dir=onnx_cache)
+
+
+def test_cache_keeps_the_most_recently_used_graphs(tmp_path: Path) -> None:
+    import os
+
+    from language.intent_onnx import _prune
+
+    for age in range(6):  # intent-0 is the newest
+        f = tmp_path / f"intent-{age}.onnx"
+        f.write_bytes(b"graph")
+        (tmp_path / f"intent-{age}.json").write_text("{}")
+        os.utime(f, (1_000_000 - age, 1_000_000 - age))
+    _prune(tmp_path, keep=4)
+    assert sorted(p.name for p in tmp_path.glob("*.onnx")) == [f"intent-{i}.onnx" for i in range(4)]
+    assert not (tmp_path / "intent-5.json").exists()

@@ -81,5 +81,5 @@ def test_smoke_training_with_spoken_commands(spoken, tmp_path: Path) -> None:
     out = tmp_path / "head.safetensors"
     report = train_intent(out, config, examples=examples, spoken=spoken, spoken_name="test.jsonl")
     assert report.examples == 88 + 3  # one of the four spoken commands went to the development set
-    meta = IntentClassifier.load(out).metadata
+    meta = IntentClassifier.load(out, backend="torch").metadata
     assert meta["spoken_commands"] == "4" and meta["spoken_file"] == "test.jsonl"

@@ -22,7 +22,7 @@ def test_smoke_training(tmp_path: Path) -> None:
     assert np.isfinite(report.final_loss)
     assert 0.0 < report.threshold < 1.0
     assert "encode" in stages and "train" in stages
-    clf = IntentClassifier.load(out)
+    clf = IntentClassifier.load(out, backend="torch")
     assert clf.threshold == report.threshold
     assert clf.metadata["train_epochs"] == "1"
     assert len(clf.classify("take me to the fridge").top3) == 3
