@@ -454,6 +454,48 @@ def _reachable_window(
     return rr, cc, d, (labels[r0:r1, c0:c1] == lab) & (d <= radius_cells)
 
 
+@numba.njit(cache=True, inline="always")
+def _lethal_on(lethal: NDArray[np.bool_], tr: float, tc: float, ur: float, uc: float, along: float) -> bool:
+    """Is the cell ``along`` cells from the target in direction (ur, uc) lethal (beyond the map: yes)?"""
+    h, w = lethal.shape
+    ir = int(np.floor(tr + ur * along))
+    ic = int(np.floor(tc + uc * along))
+    if ir < 0 or ir >= h or ic < 0 or ic >= w:
+        return True
+    return bool(lethal[ir, ic])
+
+
+@numba.njit(cache=True)
+def _line_of_sight(lethal: NDArray[np.bool_], tr: float, tc: float, ur: NDArray[np.float64],
+                   uc: NDArray[np.float64], dist: NDArray[np.float64], t: NDArray[np.float64],
+                   see_through: float) -> NDArray[np.bool_]:
+    """For each candidate (unit direction (ur, uc) from the target, ``dist`` cells away): does it see the target?
+
+    Samples each segment at the fractions ``t``. The target's own obstacle is taken to reach as
+    far towards the candidate as it reaches behind the target (its depth along the line),
+    plus ``see_through`` cells; any lethal sample beyond that hides the target.
+    """
+    n_cand, n = dist.shape[0], t.shape[0]
+    sees = np.empty(n_cand, np.bool_)
+    for i in range(n_cand):
+        depth = 0.0  # 0 when the target stands in free space
+        if _lethal_on(lethal, tr, tc, -ur[i], -uc[i], dist[i] * t[0]):
+            depth = dist[i] * t[n - 1]
+            for j in range(n):
+                if not _lethal_on(lethal, tr, tc, -ur[i], -uc[i], dist[i] * t[j]):
+                    depth = dist[i] * t[j]
+                    break
+        allowed = depth + see_through
+        ok = True
+        for j in range(n):
+            along = dist[i] * t[j]
+            if along > allowed and _lethal_on(lethal, tr, tc, ur[i], uc[i], along):
+                ok = False
+                break
+        sees[i] = ok
+    return sees
+
+
 def approach_cells(traversable: NDArray[np.bool_], lethal: NDArray[np.bool_], start_rc: tuple[int, int],
                    target_rc: tuple[float, float], radius_cells: float, *, line_of_sight: bool = True,
                    see_through_cells: float = 2.0) -> tuple[NDArray[np.int64], NDArray[np.float64], bool]:
@@ -484,7 +526,6 @@ def approach_cells(traversable: NDArray[np.bool_], lethal: NDArray[np.bool_], st
     if window is None:
         return empty
     rr, cc, d, ok = window
-    h, w = traversable.shape
     tr, tc = target_rc
     rows, cols, dist = rr[ok], cc[ok], d[ok]
     if rows.size == 0:
@@ -494,27 +535,9 @@ def approach_cells(traversable: NDArray[np.bool_], lethal: NDArray[np.bool_], st
         return cells, dist, True
     # sample every segment target -> candidate, and its mirror behind the target, at a quarter cell
     n = max(2, int(math.ceil(radius_cells * 4)) + 1)
-    t = np.linspace(0.0, 1.0, n)[None, :]
+    t = np.linspace(0.0, 1.0, n)
     ur, uc = (rows + 0.5 - tr) / np.maximum(dist, 1e-9), (cols + 0.5 - tc) / np.maximum(dist, 1e-9)
-    along = dist[:, None] * t
-
-    def lethal_at(sign: float) -> NDArray[np.bool_]:
-        ir = np.floor(tr + sign * ur[:, None] * along).astype(np.int64)
-        ic = np.floor(tc + sign * uc[:, None] * along).astype(np.int64)
-        inside = (ir >= 0) & (ir < h) & (ic >= 0) & (ic < w)
-        out = np.ones(ir.shape, dtype=np.bool_)  # beyond the map counts as more obstacle
-        out[inside] = lethal[ir[inside], ic[inside]]
-        return out
-
-    hit = lethal_at(1.0)
-    behind = lethal_at(-1.0)
-    # how deep the target sits in its obstacle seen along this line: the obstacle's extent behind
-    # the target (an object is about as deep on both sides of its centre); 0 when it is in free space
-    first_free = np.where((~behind).any(axis=1), np.argmax(~behind, axis=1), n - 1)
-    depth = np.take_along_axis(along, first_free[:, None], axis=1)
-    depth = np.where(behind[:, :1], depth, 0.0)
-    allowed = depth + see_through_cells
-    sees = ~(hit & (along > allowed)).any(axis=1)
+    sees = _line_of_sight(lethal, float(tr), float(tc), ur, uc, dist.astype(np.float64), t, float(see_through_cells))
     if not sees.any():
         return cells, dist, False
     return cells[sees], dist[sees], True
