@@ -256,6 +256,13 @@ class Navigator:
                                    tolerance_m=self.params.approach_radius_m)
         return result.length_m if result.ok else None
 
+    def warm_up(self) -> None:
+        """Plan once around the robot, so that the first goal does not pay for loading the
+        planner's compiled kernels (0.3-0.8 s on first use, inside the response time)."""
+        pose = self.pose()
+        self.planner.plan(self.costmap, pose, target_xy=(pose.x_m + 1.0, pose.y_m),
+                          tolerance_m=self.params.approach_radius_m)
+
     def is_stuck(self) -> bool:
         """True when the last goal failed because the robot made no progress (or oscillated)."""
         return self._stuck

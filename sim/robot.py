@@ -177,11 +177,13 @@ class SimRobot:
     def start_camera(self) -> None:
         """Get the camera ready now (what starting the RealSense stream is to the real robot).
 
-        The renderer is otherwise built on the first frame read (0.1-0.4 s in the AWS worlds),
-        which would then land in whatever the caller was timing: the mission's first driving
-        tick, inside its response time.
+        Builds the renderer and renders the view from where the robot stands (kept: a robot
+        that has not moved reads that render). Otherwise both happen on the first frame read
+        (0.1-0.4 s to build in the AWS worlds, 0.3 s more to load the compiled kernels in a
+        new process), inside whatever the caller was timing: the mission's first driving
+        tick, in its response time.
         """
-        self._renderer_for_world()
+        self._render(self._pose)
 
     def faults(self) -> list[Fault]:
         out, self._faults = self._faults, []

@@ -45,6 +45,7 @@ class Navigate(Skill):
         super().setup(**kwargs)
         if self.services is not None:
             self.navigator = self.services.get("navigator")
+            self.navigator.warm_up()
 
     def _send(self, xy: tuple[float, float]) -> None:
         self.target_xy = (float(xy[0]), float(xy[1]))
