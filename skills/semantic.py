@@ -146,7 +146,39 @@ def choose_entry(services: Any, label: str, rejected: list[list[float]], params:
     return best[1] if best else cands[0]
 
 
-class VerifyObject(Skill):
+class _FrameSkill(Skill):
+    """A skill that runs perception on the navigator's camera frames, at most ``params.rate_hz`` a second.
+
+    Perception and D load in ``setup`` (the detector takes a while), not in the first tick
+    that sees.
+    """
+
+    params: Any
+
+    def setup(self, **kwargs: Any) -> None:
+        super().setup(**kwargs)
+        if self.services is not None:
+            self.services.get("perception")
+            self.services.get("semantic_map")
+
+    def initialise(self) -> None:
+        self.next_ns = self.require_services().clock.now_ns()
+        self.frames = 0
+
+    def next_frame(self) -> Any:
+        """The navigator's newest frame when one is due, else None."""
+        services = self.require_services()
+        now = services.clock.now_ns()
+        if now < self.next_ns:
+            return None
+        frame = services.get("navigator").take_frame()  # the navigator reads the camera
+        if frame is not None:
+            self.next_ns = now + round(NS_PER_S / self.params.rate_hz)
+            self.frames += 1
+        return frame
+
+
+class VerifyObject(_FrameSkill):
     """At the goal, look for the target: SUCCESS when perception sees it, FAILURE when it is not there.
 
     The robot stands at a pose facing ``object_xy``. Over ``frames`` camera frames it runs
@@ -172,13 +204,8 @@ class VerifyObject(Skill):
     params: Params
     READS = {"target_label": str, "object_xy": list}
 
-    def setup(self, **kwargs: Any) -> None:
-        super().setup(**kwargs)
-        _load_perception(self)
-
     def initialise(self) -> None:
-        self.next_ns = self.require_services().clock.now_ns()
-        self.frames = 0
+        super().initialise()
         self.in_view = 0
         self.feedback_message = "looking for it"
 
@@ -196,20 +223,15 @@ class VerifyObject(Skill):
             return Status.FAILURE
         navigator = services.get("navigator")
         navigator.poll()  # standing still: odometry, camera, localization, costmap
-        now = services.clock.now_ns()
-        if now < self.next_ns:
-            return Status.RUNNING
-        frame = navigator.take_frame()
+        frame = self.next_frame()
         if frame is None:
             return Status.RUNNING
-        self.next_ns = now + round(NS_PER_S / self.params.rate_hz)
         T_map_base = se3_from_pose2d(navigator.pose())
         T_map_camera = T_map_base @ frame.T_base_camera
         if table.view(entry.id, T_map_camera, frame.depth_m, frame.intrinsics) in ("clear", "centre"):
             self.in_view += 1  # frames that could have shown it
         result = services.get("perception").process_full(frame, T_map_base=T_map_base)
         observe_result(services, frame, T_map_base, result)
-        self.frames += 1
         for o in result.observations:
             if o.label == label and o.p_map is not None and math.dist(o.p_map[:2], xy) <= self.params.radius_m:
                 self.feedback_message = f"saw the {label} {math.dist(o.p_map[:2], xy):.2f} m from where D has it"
@@ -226,17 +248,10 @@ class VerifyObject(Skill):
             return Status.SUCCESS
         self.feedback_message = f"no {label} at ({xy[0]:.2f}, {xy[1]:.2f}) in {self.frames} frames"
         if self.params.forget and any(e.id == entry.id for e in table.entries(label, include_tentative=True)):
-            table.remove(entry.id, now, reason=f"not detected in {self.frames} frames that had it in view")
+            table.remove(entry.id, frame.stamp_ns, reason=f"not detected in {self.frames} frames that had it in view")
             self.feedback_message += f"; forgot entry #{entry.id}"
         logger.info("verify: %s", self.feedback_message)
         return Status.FAILURE
-
-
-def _load_perception(skill: Skill) -> None:
-    """Load perception and D in ``setup`` (the detector takes a while): not in the first tick that sees."""
-    if skill.services is not None:
-        skill.services.get("perception")
-        skill.services.get("semantic_map")
 
 
 def _entry_near(table: Any, label: str, xy: Any, radius_m: float) -> Any:
@@ -262,7 +277,7 @@ def _box_holds(d: Any, frame: Any, T_map_camera: Any, p_map: Any) -> bool:
     return x0 <= u <= x1 and y0 <= v <= y1
 
 
-class ReDetect(Skill):
+class ReDetect(_FrameSkill):
     """Detect objects in new camera frames while driving, update D, track the target.
 
     Runs at most ``rate_hz`` frames a second. When D's entry for the target (the one of
@@ -285,26 +300,16 @@ class ReDetect(Skill):
     READS = {"target_label": str, "object_xy": list}
     WRITES = {"object_xy": list}
 
-    def setup(self, **kwargs: Any) -> None:
-        super().setup(**kwargs)
-        _load_perception(self)
-
     def initialise(self) -> None:
-        self.next_ns = self.require_services().clock.now_ns()
-        self.frames = 0
+        super().initialise()
         self.feedback_message = "watching"
 
     def update(self) -> Status:
         services = self.require_services()
-        now = services.clock.now_ns()
-        if now < self.next_ns:
-            return Status.RUNNING
-        frame = services.get("navigator").take_frame()  # the navigator reads the camera while driving
+        frame = self.next_frame()  # the navigator reads the camera while driving
         if frame is None:
             return Status.RUNNING
-        self.next_ns = now + round(NS_PER_S / self.params.rate_hz)
         observations = observe_frame(services, frame)
-        self.frames += 1
         label = self.read("target_label")
         seen = sorted({o.label for o in observations})
         self.feedback_message = f"frame {self.frames}: saw {', '.join(seen) if seen else 'nothing'}"
