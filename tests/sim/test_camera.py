@@ -183,3 +183,16 @@ def test_the_colour_grain_is_sigma_times_a_normal_rounded_and_seeded(sigma):
     add_grain(edges, np.uint64(3), np.float32(sigma), clipped)
     assert clipped[:50].min() == 0 and clipped[50:].max() == 255
     assert (clipped[:50] > 0).any() and (clipped[50:] < 255).any()
+
+
+def test_starting_the_camera_early_changes_no_frame(box_room):
+    frames = []
+    for early in (False, True):
+        robot = SimRobot(box_room, SimClock(), np.random.default_rng(3))
+        if early:
+            robot.start_camera()  # renders the standing view now; the first frame reuses it
+        first = robot.rgbd()
+        assert first is not None
+        frames.append(first)
+    assert np.array_equal(frames[0].color, frames[1].color)
+    assert np.array_equal(frames[0].depth_m, frames[1].depth_m, equal_nan=True)
