@@ -231,13 +231,19 @@ def main() -> None:
              ("speculative (StreamingRecognizer)", True, main_stt, speculate)]
     if nbest_stt is not None:
         modes.append((f"speculative, {args.alternatives} best transcripts", True, nbest_stt, speculate))
-        # the peer of the speculation rule: the same engine with the quiet-pause start switched the other way
+        # the peer of the speculation rule: the previous path (no quiet-pause start, no end padding),
+        # or, when those are already off, both switched on
         probe = StreamingRecognizer(nbest_stt, Endpointer(16000))
         quiet_now = speculate.get("quiet_after_ms", probe.quiet_after_ms)
         probe.close()
-        other = dict(speculate, quiet_after_ms=None if quiet_now is not None else 32.0)
+        on = quiet_now is not None or nbest_stt.end_pad_s > 0
+        peer_pad = 0.0 if on else 0.2
+        other = dict(speculate, quiet_after_ms=None if on else 32.0)
+        rule_peer = WhisperSpeechToText(cpu_threads=args.threads, num_workers=args.stt_workers,
+                                        alternatives=args.alternatives, end_pad_s=peer_pad)
+        rule_peer.transcribe(*audio[0])
         modes.append((f"speculative, {args.alternatives} best transcripts, PEER quiet-pause start "
-                      f"{'off' if quiet_now is not None else '32 ms'}", True, nbest_stt, other))
+                      f"{'off' if on else '32 ms'}, end_pad_s {peer_pad}", True, rule_peer, other))
     if args.peer_threads is not None or args.peer_workers is not None:
         threads = args.peer_threads or args.threads
         workers = args.peer_workers or args.stt_workers
@@ -284,6 +290,7 @@ def _stream_once(a: np.ndarray, sr: int, e: object, clf: object, engine: object,
     if rec is not None:
         settings = f", speculation after {rec.speculate_after_ms:.0f} ms" + (
             f" ({rec.quiet_after_ms:.0f} ms in a quiet pause)" if rec.quiet_after_ms is not None else "")
+    settings += f", whisper end_pad_s {getattr(engine, 'end_pad_s', 0.0)}"
     chunk = sr // 50
     record: dict = {"response_s": None, "ep_delay_s": None, "settings": settings, "dropped": None}
     c0 = time.process_time()

@@ -293,6 +293,9 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--window", choices=("speech", "full"), default="speech",
                    help="whisper window for --speech: the speech only (default) or faster-whisper's 30 s")
     p.add_argument("--stt-threads", type=int, default=1, help="whisper CPU threads for --speech")
+    p.add_argument("--end-pad-s", type=float, default=None,
+                   help="whisper's end_pad_s for --speech (digital silence added before trimming; default: the "
+                        "engine's)")
     p.add_argument("--alternatives", type=int, default=1, metavar="K",
                    help="classify whisper's K best transcripts and keep the most confident (default 1: the best "
                         "transcript only; at most --beam-size)")
@@ -373,8 +376,9 @@ def _run_eval(args: argparse.Namespace) -> int:
         pick = rng.choice(len(pool), size=min(args.speech, len(pool)), replace=False)
         examples = [pool[int(i)] for i in pick]
         try:
+            pad = {} if args.end_pad_s is None else {"end_pad_s": args.end_pad_s}
             stt = create_stt("whisper", beam_size=args.beam_size, window=args.window,
-                             cpu_threads=max(1, args.stt_threads), alternatives=args.alternatives)
+                             cpu_threads=max(1, args.stt_threads), alternatives=args.alternatives, **pad)
         except ConfigError as exc:
             _error(str(exc))
             return EXIT_INVALID

@@ -62,7 +62,7 @@ def test_speech_window_does_not_repeat_a_short_command(whisper, voice: TextToSpe
     ("options", "message"),
     [({"window": "half"}, "unknown whisper window 'half'"), ({"tail_s": -1.0}, "tail_s must be between"),
      ({"alternatives": 6}, "alternatives must be between 1 and beam_size \\(5\\)"),
-     ({"beam_size": 0}, "beam_size must be at least 1")],
+     ({"beam_size": 0}, "beam_size must be at least 1"), ({"end_pad_s": 3.0}, "end_pad_s must be between 0 and 2")],
 )
 def test_bad_whisper_options(options: dict, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
