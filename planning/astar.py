@@ -319,6 +319,10 @@ class PlannerParams(BaseModel):
                                 description="object goals: poses this much farther than the nearest one are as good")
     goal_cost_weight: float = Field(10.0, ge=0.0,
                                     description="object goals: a goal cell's cost/252 adds this many cells of path")
+    goal_margin_m: float = Field(0.05, ge=0.0,
+                                 description="object goals: poses at least this much farther from obstacles than the "
+                                             "robot's radius are taken when there are any (a cell just outside the "
+                                             "inscribed radius can still touch: the grid is coarser than that)")
 
 
 @numba.njit(cache=True)
@@ -665,6 +669,9 @@ class GlobalPlanner:
             return None
         if not sees:
             log.info("no reachable pose within %.2f m sees the target; going as near as possible", radius_cells * res)
+        roomy = costmap.clearance[cells[:, 0], cells[:, 1]] >= costmap.params.inscribed_radius_m + p.goal_margin_m
+        if roomy.any():
+            cells, dist = cells[roomy], dist[roomy]
         near = dist <= dist.min() + p.goal_slack_m / res
         cells, dist = cells[near], dist[near]
         c = np.minimum(costs[cells[:, 0], cells[:, 1]], 252).astype(np.float64)

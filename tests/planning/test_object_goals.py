@@ -120,3 +120,23 @@ def test_approach_cells_and_search_to_any_on_a_tiny_grid():
     assert tuple(path.cells[-1]) == (0, 6) and path.cost == 6.0
     path = search_to_any(lethal, (0, 0), goals, np.array([3.0, 0.0]), np.ones((9, 9)))
     assert tuple(path.cells[-1]) == (6, 0)
+
+
+def test_an_object_goal_keeps_a_margin_from_obstacles_where_the_floor_allows():
+    """A box against a wall, in a 0.65 m gap between the wall and a bench: the cells just outside
+    the inscribed radius would do, but with a margin the goal is taken where the robot has that
+    much more room (at the inscribed radius it can touch: the grid is coarser than that)."""
+    data = _walls(5.0, 6.0)
+    _box(data, 2.0, 4.0, 6.0, 4.1)           # wall across the room's top at y = 4.0
+    _box(data, 2.6, 2.95, 3.9, 3.35)         # a bench below it: a 0.65 m gap from y = 3.35 to 4.0
+    _box(data, 3.2, 3.85, 3.3, 4.0)          # the target: a small box against the wall, in the gap
+    cm = Costmap(OccupancyGrid(data, RES), CM)
+    target, start = (3.25, 3.9), Pose2D(1.0, 1.0, 0.0)
+
+    def goal_clearance(margin: float) -> float:
+        plan = GlobalPlanner(PlannerParams(goal_margin_m=margin)).plan(cm, start, target_xy=target, tolerance_m=1.5)
+        assert plan.ok, plan.message
+        return float(cm.clearance[cm.world_to_cell(plan.goal.x_m, plan.goal.y_m)])
+
+    tight, roomy = goal_clearance(0.0), goal_clearance(0.10)  # the gap's middle row is 0.35 m from both sides
+    assert tight < CM.inscribed_radius_m + 0.10 <= roomy
