@@ -326,9 +326,10 @@ class IntentClassifier:
     def classify_alternatives(self, texts: list[str]) -> IntentResult:
         """The most confident reading of several transcripts of one utterance (a recogniser's n-best).
 
-        Each distinct transcript is classified once (equal strings give equal results) and the
-        result with the highest probability wins; its ``text`` says which transcript that was
-        (the first of equal ones). On two sets of 200 synthesized commands
+        Each distinct transcript is classified once (equal strings, and strings the tokenizer
+        turns into the same tokens, give equal results) and the result with the highest
+        probability wins; its ``text`` says which transcript that was (the first of equal ones).
+        On two sets of 200 synthesized commands
         (``semnav eval intent --speech 200 --alternatives 5``, seeds 0 and 1) whisper's 5 best
         read this way scored 85.0 % and 91.0 % with the shipped head, against 81.0 % and
         89.0 % for its best transcript alone (docs/language.md).
@@ -340,7 +341,13 @@ class IntentClassifier:
             raise InputError("classify_alternatives needs at least one transcript")
         _check_commands(texts)
         distinct = list(dict.fromkeys(texts))
-        return max(self.classify_batch(distinct), key=lambda r: r.probability)
+        # Readings the tokenizer makes the same tokens of (the uncased MiniLM: readings that differ
+        # only in case, about one in eight of whisper's 5 best) get the same answer: run one of them.
+        tokens = self.encoder.tokenizer(distinct, truncation=True, max_length=self.encoder.max_tokens)["input_ids"]
+        first: dict[tuple[int, ...], str] = {}
+        for text, ids in zip(distinct, tokens, strict=True):
+            first.setdefault(tuple(ids), text)
+        return max(self.classify_batch(list(first.values())), key=lambda r: r.probability)
 
     def classify_batch(self, texts: list[str]) -> list[IntentResult]:
         """:meth:`classify` for several commands at once (faster per command)."""

@@ -51,10 +51,12 @@ def test_alternatives_through_the_graph_run_each_distinct_reading_once(classifie
     classifier.graph.session = Recording()
     try:
         best = classifier.classify_alternatives(["take me to the fridge", "take me to the bridge",
-                                                 "take me to the fridge"])
+                                                 "Take me to the fridge", "take me to the fridge"])
     finally:
         classifier.graph.session = real
-    assert batches == [2] and best.label == "refrigerator"
+    assert batches == [2] and best.label == "refrigerator"  # "Take" and "take": the same tokens (uncased)
+    assert best.text == "take me to the fridge"
+    assert best.probability == pytest.approx(classifier.classify("Take me to the fridge").probability, abs=1e-6)
 
 
 def test_cached_graph_is_reused_and_keyed_by_the_weights(classifier: IntentClassifier, onnx_cache: Path) -> None:
