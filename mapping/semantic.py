@@ -21,10 +21,10 @@ from __future__ import annotations
 import json
 import logging
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -177,6 +177,16 @@ class _MapFile(BaseModel):
     entries: list[_EntryFile] = Field(default_factory=list)
 
 
+def _check_depth(depth: NDArray[np.floating], K: CameraIntrinsics) -> None:
+    H, W = depth.shape
+    if (W, H) != (K.width, K.height):
+        raise InputError(f"depth image {W}x{H} does not match the intrinsics {K.width}x{K.height}")
+
+
+View = Literal["clear", "centre", "hidden", "out"]
+"""How a camera sees an entry (:meth:`SemanticMap.view`)."""
+
+
 class SemanticMap:
     """Table D.
 
@@ -206,18 +216,41 @@ class SemanticMap:
         ]
         return sorted(out, key=lambda e: (-e.confidence, e.id))
 
+    def candidates(
+        self,
+        label: str,
+        *,
+        min_relative_observations: float = 0.0,
+        exclude_xy: Sequence[Sequence[float]] = (),
+        exclude_radius_m: float = 1.0,
+    ) -> list[ObjectEntry]:
+        """Reported entries of ``label`` worth going to, best confidence first.
+
+        Those seen fewer than ``min_relative_observations`` times as often as the most-seen
+        one are left out (an entry seen 4 times beside one seen 36 times is more likely a
+        false detection than a second fridge), and so are those within ``exclude_radius_m``
+        of an ``exclude_xy`` point (candidates already found wrong).
+        """
+        out = [e for e in self.entries(label) if all(math.dist(e.xy, r) > exclude_radius_m for r in exclude_xy)]
+        if not out:
+            return out
+        most = max(e.n_observations for e in out)
+        return [e for e in out if e.n_observations >= min_relative_observations * most]
+
     def query(
         self,
         label: str,
         path_length_m: Callable[[tuple[float, float]], float | None] | None = None,
+        **candidate_filters: Any,
     ) -> ObjectEntry | None:
         """The entry to go to for ``label``, or None if D has none.
 
-        Without ``path_length_m`` it is the entry of highest confidence. With it (a callable
-        giving the path length from the robot to an (x, y) point, or None if unreachable),
-        it is the nearest reachable entry; None if none is reachable.
+        Of :meth:`candidates` (``candidate_filters`` are its keyword arguments): without
+        ``path_length_m`` the entry of highest confidence; with it (a callable giving the path
+        length from the robot to an (x, y) point, or None if unreachable), the nearest
+        reachable entry; None if none is reachable.
         """
-        cands = self.entries(label)
+        cands = self.candidates(label, **candidate_filters)
         if path_length_m is None:
             return cands[0] if cands else None
         best: tuple[float, ObjectEntry] | None = None
@@ -339,9 +372,7 @@ class SemanticMap:
     def _count_misses(
         self, matched: set[int], T_map_camera: NDArray[np.floating], depth: NDArray[np.floating], K: CameraIntrinsics
     ) -> bool:
-        H, W = depth.shape
-        if (W, H) != (K.width, K.height):
-            raise InputError(f"depth image {W}x{H} does not match the intrinsics {K.width}x{K.height}")
+        _check_depth(depth, K)
         T_cam_map = np.linalg.inv(np.asarray(T_map_camera, dtype=np.float64))
         forget: list[int] = []
         changed = False
@@ -365,7 +396,7 @@ class SemanticMap:
         return changed
 
     def view(self, entry_id: int, T_map_camera: NDArray[np.floating], depth: NDArray[np.floating],
-             K: CameraIntrinsics) -> str:
+             K: CameraIntrinsics) -> View:
         """How a camera at ``T_map_camera`` with this depth image sees entry ``entry_id``.
 
         ``"clear"``: its whole extent is inside the image, large enough for the detector, and
@@ -376,13 +407,11 @@ class SemanticMap:
         e = self._entries.get(entry_id)
         if e is None:
             raise InputError(f"D has no entry #{entry_id}")
-        H, W = depth.shape
-        if (W, H) != (K.width, K.height):
-            raise InputError(f"depth image {W}x{H} does not match the intrinsics {K.width}x{K.height}")
+        _check_depth(depth, K)
         return self._view(e, np.linalg.inv(np.asarray(T_map_camera, dtype=np.float64)), depth, K)
 
     def _view(self, e: _Entry, T_cam_map: NDArray[np.float64], depth: NDArray[np.floating],
-              K: CameraIntrinsics) -> str:
+              K: CameraIntrinsics) -> View:
         H, W = depth.shape
         m = self.params.view_margin_px
         pc = T_cam_map[:3, :3] @ e.position + T_cam_map[:3, 3]

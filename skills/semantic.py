@@ -23,7 +23,7 @@ from semnav.channels import Box2D, image_annotations
 from semnav.clock import NS_PER_S
 from semnav.geometry import se3_from_pose2d
 
-__all__ = ["LookUpObject", "ReDetect", "VerifyObject", "choose_entry", "observe_frame"]
+__all__ = ["LookUpObject", "ReDetect", "VerifyObject", "observe_frame"]
 
 logger = logging.getLogger(__name__)
 
@@ -60,12 +60,12 @@ def _annotations(result: Any, frame: Any) -> Any:
 class LookUpObject(Skill):
     """Search D for ``target_label``: SUCCESS with ``object_xy``, FAILURE when it is not in the map.
 
-    With several entries of the label (three potted plants), the candidates are those seen
-    at least ``min_relative_observations`` times as often as the most-seen one (an entry
-    seen 4 times beside one seen 36 times is more likely a false detection than a second
-    fridge); of those, ``nearest`` takes the one with the shortest path from the robot (the
-    navigator's planner, with the goal selection it will drive to), skipping unreachable
-    ones; otherwise the most confident one.
+    With several entries of the label (three potted plants), the candidates are D's
+    (:meth:`mapping.semantic.SemanticMap.candidates`: seen at least
+    ``min_relative_observations`` times as often as the most-seen one); of those, ``nearest``
+    takes the one with the shortest path from the robot (the navigator's planner, with the
+    goal selection it will drive to), skipping unreachable ones; otherwise the most
+    confident one.
 
     With ``reject_current`` it is the "next candidate" step after a candidate turned out
     wrong (``verify_object`` did not see it) or could not be reached: ``object_xy`` is
@@ -111,7 +111,13 @@ class LookUpObject(Skill):
             self.write("rejected_xy", rejected)
         entry = None
         if label:
-            entry = choose_entry(services, label, rejected, self.params)
+            table = services.get("semantic_map")
+            filters = {"min_relative_observations": self.params.min_relative_observations,
+                       "exclude_xy": rejected, "exclude_radius_m": self.params.reject_radius_m}
+            cands = table.candidates(label, **filters)
+            entry = cands[0] if cands else None  # the most confident
+            if entry is not None and self.params.nearest and len(cands) > 1:
+                entry = table.query(label, path_length_m=services.get("navigator").path_length_m, **filters) or entry
         self.write("object_found", entry is not None)
         if entry is None:
             self.write("object_xy", None)
@@ -124,26 +130,6 @@ class LookUpObject(Skill):
         if rejected:
             self.feedback_message += f" ({len(rejected)} rejected)"
         return Status.SUCCESS
-
-
-def choose_entry(services: Any, label: str, rejected: list[list[float]], params: LookUpObject.Params) -> Any:
-    """The entry of ``label`` to go to (see :class:`LookUpObject`), or None."""
-    table = services.get("semantic_map")
-    entries = [e for e in table.entries(label)
-               if all(math.dist(e.xy, r) > params.reject_radius_m for r in rejected)]
-    if not entries:
-        return None
-    most = max(e.n_observations for e in entries)
-    cands = [e for e in entries if e.n_observations >= params.min_relative_observations * most]
-    if not params.nearest or len(cands) == 1:
-        return cands[0]  # entries() lists the most confident first
-    path_length_m = services.get("navigator").path_length_m
-    best: tuple[float, Any] | None = None
-    for e in cands:
-        d = path_length_m(e.xy)
-        if d is not None and math.isfinite(d) and (best is None or d < best[0]):
-            best = (d, e)
-    return best[1] if best else cands[0]
 
 
 class _FrameSkill(Skill):
