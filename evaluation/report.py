@@ -39,6 +39,12 @@ class TrialRecord:
     :class:`FailureCause` value. ``trajectory_xy`` is the ground-truth path driven.
     ``semantic_map`` says where D came from: ``"mapping tour"`` (the method) or
     ``"diagnostic: oracle D"`` (the ground-truth objects; not a result of the method).
+
+    ``rt_s`` is the paper's RT, from receiving the command to the start of motion: from the
+    end of the request the robot acted on (the commander's last one before the robot moved)
+    to its first motion. ``rt_first_s`` counts from the end of the first request instead, so
+    it includes the rounds of "Which object should I take you to?" and the repeats;
+    ``requests`` is how many times the commander had said it by then.
     """
 
     seed: int
@@ -64,6 +70,8 @@ class TrialRecord:
     message: str = ""
     trajectory_xy: list[tuple[float, float]] = field(default_factory=list)
     semantic_map: str = "mapping tour"
+    rt_first_s: float | None = None
+    requests: int = 1
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -92,6 +100,8 @@ class Summary:
     failures: dict[str, int]
     success_radius_m: float
     semantic_map: str = "mapping tour"
+    rt_first: MeanSD | None = None
+    asked_again: int = 0
 
     @property
     def diagnostic(self) -> bool:
@@ -121,6 +131,8 @@ def summarize(trials: Sequence[TrialRecord], *, world: str, success_radius_m: fl
         failures=failure_breakdown(t.failure for t in trials),
         success_radius_m=success_radius_m,
         semantic_map=_one_source(trials),
+        rt_first=mean_sd(t.rt_first_s if t.rt_first_s is not None else t.rt_s for t in trials),
+        asked_again=sum(1 for t in trials if t.rt_s is not None and t.requests > 1),
     )
 
 
@@ -179,8 +191,10 @@ def write_table_md(summary: Summary, path: str | Path, *, extra_lines: Sequence[
         f"Success: the robot ends within {s.success_radius_m:.2f} m of the goal position of the requested "
         "object, with no collision (the paper's real-robot radius is 0.8 m). NE is measured on every trial "
         "that drove to a goal; SR and SPL over all trials (SPL: Anderson et al. 2018, shortest path on the "
-        "ground-truth map). RT: end of the spoken command to the start of motion.",
+        "ground-truth map). RT (the paper's: receiving the command to starting the navigation): from the end of "
+        "the request the robot acted on to the start of motion.",
         "",
+        *_rt_first_line(s),
         f"## Failures ({failed} of {s.n} trials)",
         "",
         "| cause | trials | share |",
@@ -192,6 +206,14 @@ def write_table_md(summary: Summary, path: str | Path, *, extra_lines: Sequence[
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines).rstrip() + "\n")
     return path
+
+
+def _rt_first_line(s: Summary) -> list[str]:
+    if s.rt_first is None or not s.asked_again:
+        return []
+    return [f"RT counted from the end of the first request instead, so including the re-asks (the robot asked "
+            f"again and the commander repeated the request in {s.asked_again} of {s.n} trials): "
+            f"{s.rt_first.format('s')}.", ""]
 
 
 def plot_trajectories(grid: OccupancyGrid, trials: Sequence[TrialRecord], path: str | Path, *,

@@ -170,6 +170,21 @@ def _response_time_s(trace: _Trace, speech_end_ns: int | None, period_ns: int) -
     return total / NS_PER_S
 
 
+def _request_ends_ns(services: Any, moving_since_ns: int | None) -> tuple[int | None, int | None, int]:
+    """End of the first request, end of the one the robot acted on, and how many were said.
+
+    The request acted on is the commander's last one that ended before the robot moved
+    (before a re-ask the robot had not understood, so it acted on the repeat).
+    """
+    commander = services.config.get("commander")
+    first = services.config.get("utterance")
+    said = list(commander.history) if commander is not None else ([first] if first is not None else [])
+    if not said:
+        return None, None, 0
+    before = [u for u in said if moving_since_ns is None or u.end_ns <= moving_since_ns] or said[:1]
+    return said[0].end_ns, before[-1].end_ns, len(before)
+
+
 def run_trial(plan: TrialPlan, config: TrialConfig, cache: WorldCache,
               on_tick: Callable[[int, Any], None] | None = None) -> TrialRecord:
     """Run one trial of the mission and measure it."""
@@ -235,8 +250,7 @@ def run_trial(plan: TrialPlan, config: TrialConfig, cache: WorldCache,
     shortest = space.shortest_path_m(plan.start[:2], goals)
     driven = path_length_m(trace.xy)
     success = failure is None
-    utterance = services.config.get("utterance")
-    speech_end_ns = utterance.end_ns if utterance is not None else None
+    first_end_ns, acted_end_ns, requests = _request_ends_ns(services, trace.moving_since_ns)
     objects = [o for o in world.objects_of(plan.target_label)]
     obj_xy = min((o.position_2d for o in objects), key=lambda p: math.dist(p, end)) if objects else None
     return TrialRecord(
@@ -244,7 +258,8 @@ def run_trial(plan: TrialPlan, config: TrialConfig, cache: WorldCache,
         heard=values["heard"], predicted_label=values["target_label"], success=success,
         ne_m=ne if values["object_found"] and math.isfinite(ne) else None,
         spl=spl_term(success, shortest, driven) if math.isfinite(shortest) else 0.0,
-        rt_s=_response_time_s(trace, speech_end_ns, loop.period_ns),
+        rt_s=_response_time_s(trace, acted_end_ns, loop.period_ns),
+        rt_first_s=_response_time_s(trace, first_end_ns, loop.period_ns), requests=requests,
         path_length_m=driven, shortest_path_m=shortest if math.isfinite(shortest) else None,
         collisions=collisions, failure=failure.value if failure else None,
         start_xy_yaw=plan.start, goal_xy=goal_xy, object_xy=obj_xy, end_xy=(float(end[0]), float(end[1])),

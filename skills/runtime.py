@@ -210,7 +210,8 @@ def prepare_sim(services: Any, world: Any, *, say: str | None, start: Pose2D | N
 
     Returns the robot. The commander's first utterance (with its end time, ground truth for
     the evaluation's response time) is ``services.config["utterance"]``; when the robot asks a
-    question the commander repeats it (:meth:`sim.commander.Commander.answer_questions`).
+    question the commander repeats it (:meth:`sim.commander.Commander.answer_questions`), and
+    ``services.config["commander"].history`` lists every utterance.
     """
     from sim.camera import CameraConfig
     from sim.commander import Commander
@@ -227,6 +228,7 @@ def prepare_sim(services: Any, world: Any, *, say: str | None, start: Pose2D | N
         commander = Commander(robot.microphone, np.random.default_rng(rng.integers(2**63)))
         at_ns = services.clock.now_ns() + round(speech_at_s * NS_PER_S)
         services.config["utterance"] = commander.say(say, at_ns)
+        services.config["commander"] = commander  # its history holds the repeats too
         commander.answer_questions(robot.speaker)  # a person repeats the request when the robot asks
     services.config["maps_dir"] = str(maps.directory)
     services.config["map_name"] = maps.world

@@ -61,7 +61,8 @@ def test_ray_backend_runs_the_same_trial(three_trials: tuple[Path, Any], model_c
                           backend="ray")
     # deterministic: same trial, same result, whoever runs it (RT counts compute time, so it may differ)
     a, b = again.to_json(), first.to_json()
-    a.pop("rt_s"), b.pop("rt_s")
+    for key in ("rt_s", "rt_first_s"):
+        a.pop(key), b.pop(key)
     assert a == b
 
 
@@ -78,6 +79,23 @@ def test_a_request_never_understood_keeps_what_was_heard(model_cache: dict[str, 
     record = run_trial(plan, TrialConfig(world="apartment", seed=5, max_duration_s=60.0), cache)
     assert record.predicted_label is None and record.failure == "speech" and not record.success
     assert record.heard and "weather" in record.heard.lower()
+    assert record.rt_s is None and record.requests >= 2  # the commander repeated it when asked
+
+
+def test_rt_counts_from_the_request_the_robot_acted_on() -> None:
+    """The paper's RT is from receiving the command: after a re-ask, the repeat is that command."""
+    from types import SimpleNamespace
+
+    from evaluation.trials import _request_ends_ns
+    from sim.commander import Utterance
+
+    first = Utterance("take me to the tv", 1_000_000_000, 2.0, "en-us", 160)
+    repeat = Utterance("take me to the tv", 6_000_000_000, 2.2, "en-us", 145)
+    services = SimpleNamespace(config={"utterance": first, "commander": SimpleNamespace(history=[first, repeat])})
+    assert _request_ends_ns(services, 9_000_000_000) == (first.end_ns, repeat.end_ns, 2)
+    assert _request_ends_ns(services, 4_000_000_000) == (first.end_ns, first.end_ns, 1)  # moved before the repeat
+    assert _request_ends_ns(services, None) == (first.end_ns, repeat.end_ns, 2)
+    assert _request_ends_ns(SimpleNamespace(config={}), 1) == (None, None, 0)
 
 
 def test_eval_rejects_bad_options(capsys: pytest.CaptureFixture[str]) -> None:

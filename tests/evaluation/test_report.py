@@ -46,6 +46,16 @@ def test_table_has_paper_layout(tmp_path: Path) -> None:
     assert "| Environment | Mean NE (SD) | SR | SPL | Mean RT (SD) |" in text
     assert "| apartment (semnav, sim, 2 trials) | 0.15m (0.07m) | 50% | 0.45 | 0.50s (0.00s) |" in text
     assert "0.16m (0.08m) | 92% | 0.74" in text and "| stuck | 1 | 50% |" in text
+    assert "first request" not in text  # nobody was asked again
+
+
+def test_table_gives_rt_from_the_first_request_when_asked_again(tmp_path: Path) -> None:
+    asked = _trial(1, True, None)
+    asked.rt_first_s, asked.requests = 4.5, 2
+    summary = summarize([_trial(0, True, None), asked], world="apartment", success_radius_m=0.5)
+    assert summary.asked_again == 1 and summary.rt.mean == 0.5 and summary.rt_first.mean == 2.5
+    text = write_table_md(summary, tmp_path / "table.md").read_text()
+    assert "repeated the request in 1 of 2 trials" in text and "2.50s (2.83s)" in text
 
 
 def test_trajectory_plot_is_written(tmp_path: Path) -> None:
