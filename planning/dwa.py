@@ -32,6 +32,11 @@ from semnav.geometry import Pose2D, wrap_angle
 __all__ = ["DWAParams", "DWAController", "ControlStatus", "ControlCommand"]
 
 
+# the control period the controller accepts from its caller (a longer gap is a pause, not a rate)
+MIN_PERIOD_S = 0.01
+MAX_PERIOD_S = 0.25
+
+
 class DWAParams(BaseModel):
     """Controller settings; velocity and acceleration limits default to the Pioneer-3DX's."""
 
@@ -144,6 +149,12 @@ class DWAController:
         self._xy_reached = False
         self._track_anchor: Pose2D | None = None
 
+    def use_period(self, period_s: float) -> None:
+        """Run as if called every ``period_s`` (clamped to 10-250 ms) from now on."""
+        dt = round(min(max(float(period_s), MIN_PERIOD_S), MAX_PERIOD_S), 3)
+        if dt != self.params.control_period_s:
+            self.params = self.params.model_copy(update={"control_period_s": dt})
+
     def set_path(self, path: NDArray[np.float64], goal: Pose2D) -> None:
         """Follow ``path`` ((N, 3) x, y, yaw in ``map``) to ``goal``.
 
@@ -182,10 +193,18 @@ class DWAController:
         self._progress_index = i
         return i
 
-    def compute(self, pose: Pose2D, v_mps: float, w_radps: float, costmap: Costmap) -> ControlCommand:
-        """One control step from the robot's pose in ``map`` and its current velocities."""
+    def compute(self, pose: Pose2D, v_mps: float, w_radps: float, costmap: Costmap,
+                period_s: float | None = None) -> ControlCommand:
+        """One control step from the robot's pose in ``map`` and its current velocities.
+
+        ``period_s`` is how often the caller actually runs the controller (the time between
+        its steps); the dynamic window spans what the accelerations reach in that time.
+        Without it the controller keeps the period it last had (``control_period_s`` at first).
+        """
         if self._goal is None:
             raise RuntimeError("DWAController.compute called before set_path")
+        if period_s is not None:
+            self.use_period(period_s)
         p = self.params
         goal = self._goal
         d_goal = math.hypot(goal.x_m - pose.x_m, goal.y_m - pose.y_m)

@@ -32,7 +32,7 @@ from mapping.grid import OccupancyGrid
 from mapping.localization import LocalizationParams, ParticleFilter
 from planning.astar import GlobalPlanner, PlannerParams, PlanResult, PlanStatus
 from planning.costmap import INSCRIBED, NO_INFORMATION, Costmap, CostmapParams
-from planning.dwa import ControlStatus, DWAController, DWAParams
+from planning.dwa import MAX_PERIOD_S, ControlStatus, DWAController, DWAParams
 from planning.progress import OscillationDetector, ProgressChecker, ProgressParams
 from planning.recovery import BackUp, ClearCostmap, RecoveryAction, RotateInPlace, Wait
 from robot.interface import Odometry, RGBDFrame, Robot
@@ -170,6 +170,7 @@ class Navigator:
         self.costmap = Costmap(static_map, self._costmap_params)
         self.planner = GlobalPlanner(p.planner)
         self.controller = DWAController(p.controller.within(robot.limits))
+        self._last_control_ns: int | None = None
         self.progress = ProgressChecker(p.progress)
         self.oscillation = OscillationDetector(p.progress)
         self._fixed_map_odom = Pose2D(*p.odom_in_map)
@@ -377,7 +378,10 @@ class Navigator:
             self._replan(pose, now, initial=False)
             if self._state is not NavState.DRIVING:
                 return
-        cmd = self.controller.compute(pose, odom.v_mps, odom.w_radps, self.costmap)
+        # the controller's window spans the time between its steps here (the tree's tick, not a fixed 20 Hz)
+        last, self._last_control_ns = self._last_control_ns, now
+        period_s = (now - last) / NS_PER_S if last is not None and 0 < now - last <= MAX_PERIOD_S * NS_PER_S else None
+        cmd = self.controller.compute(pose, odom.v_mps, odom.w_radps, self.costmap, period_s=period_s)
         if cmd.status is ControlStatus.ARRIVED:
             self.robot.stop()
             self._state = NavState.SUCCEEDED

@@ -87,3 +87,19 @@ def test_turns_through_a_narrow_bend_without_collision(track):
         assert robot.pose.distance_to(goal) <= 0.10
     else:  # sampling alone cannot follow the bend
         assert fb.state is NavState.FAILED, fb.message
+
+
+@pytest.mark.parametrize("period_s", [0.05, 0.1, 0.2])
+def test_the_dynamic_window_spans_the_callers_control_period(period_s):
+    """Called every 0.1 s (the tree's 10 Hz), the robot may gain acc * 0.1 per step, not acc * 0.05."""
+    cm = Costmap(_room(), CM)
+    ctl = DWAController(DWAParams(track_when_stalled=False))
+    ctl.set_path(_straight_path(2.0, 1.0, 5.0), Pose2D(5.0, 2.0, 0.0))
+    cmd = ctl.compute(Pose2D(1.0, 2.0, 0.0), 0.0, 0.0, cm, period_s=period_s)
+    assert cmd.status is ControlStatus.DRIVING
+    assert cmd.v_mps == pytest.approx(ctl.params.acc_v_mps2 * period_s, abs=1e-9)
+    assert ctl.params.control_period_s == period_s
+    again = ctl.compute(Pose2D(1.0, 2.0, 0.0), 0.0, 0.0, cm)  # no period given: the last one holds
+    assert again.v_mps == pytest.approx(cmd.v_mps)
+    ctl.use_period(5.0)  # a pause, not a rate: clamped
+    assert ctl.params.control_period_s == 0.25
