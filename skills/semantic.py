@@ -281,6 +281,9 @@ class ReDetect(_FrameSkill):
                                         description="move the goal when the estimate moves this far")
         same_object_m: float = Field(1.0, gt=0.0, le=10.0,
                                      description="an entry this close to the goal is the same object")
+        start_delay_s: float = Field(0.1, ge=0.0, le=5.0,
+                                     description="first frame this long after the drive starts, so the tick "
+                                                 "that sends the first motion command does not also run perception")
 
     params: Params
     READS = {"target_label": str, "object_xy": list}
@@ -288,6 +291,7 @@ class ReDetect(_FrameSkill):
 
     def initialise(self) -> None:
         super().initialise()
+        self.next_ns += round(self.params.start_delay_s * NS_PER_S)
         self.feedback_message = "watching"
 
     def update(self) -> Status:
