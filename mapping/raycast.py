@@ -26,6 +26,7 @@ __all__ = [
     "cast_ranges",
     "accumulate_rays",
     "render_depth_from_grid",
+    "warm_up",
 ]
 
 
@@ -167,6 +168,18 @@ def accumulate_rays(shape: tuple[int, int], origin_rc: tuple[float, float], end_
         _accumulate(free, hit, float(origin_rc[0]), float(origin_rc[1]), np.ascontiguousarray(end[:, 0]),
                     np.ascontiguousarray(end[:, 1]), np.ascontiguousarray(is_hit, dtype=np.bool_))
     return free, hit
+
+
+def warm_up() -> None:
+    """Load (or, on a fresh install, compile) the ray kernels now, on a 4 x 4 grid.
+
+    Each costs up to a second or two the first time; the navigator calls this before its
+    first goal so that the tick that starts driving does not pay for it.
+    """
+    occupied = np.zeros((4, 4), dtype=np.bool_)
+    occupied[0] = True
+    cast_ranges(occupied, 1.0, (0.0, 0.0), 2.0, 2.0, np.array([0.0, -math.pi / 2]), 3.0)
+    accumulate_rays((4, 4), (2.0, 2.0), np.array([[0.5, 2.0], [3.5, 3.5]]), np.array([True, False]))
 
 
 def render_depth_from_grid(occupied: NDArray[np.bool_], resolution_m: float, origin_xy: tuple[float, float],

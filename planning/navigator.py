@@ -258,8 +258,12 @@ class Navigator:
         return result.length_m if result.ok else None
 
     def warm_up(self) -> None:
-        """Plan once around the robot, so that the first goal does not pay for loading the
-        planner's compiled kernels (0.3-0.8 s on first use, inside the response time)."""
+        """Plan once around the robot and cast a few rays, so that the first goal does not pay
+        for loading the compiled kernels (0.3-0.8 s each on first use, 2 s on a fresh install,
+        inside the response time)."""
+        from mapping.raycast import warm_up as warm_up_rays
+
+        warm_up_rays()  # the costmap's and the localizer's ray casts, run on the first camera frame
         pose = self.pose()
         self.planner.plan(self.costmap, pose, target_xy=(pose.x_m + 1.0, pose.y_m),
                           tolerance_m=self.params.approach_radius_m)
