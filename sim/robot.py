@@ -181,9 +181,16 @@ class SimRobot:
         that has not moved reads that render). Otherwise both happen on the first frame read
         (0.1-0.4 s to build in the AWS worlds, 0.3 s more to load the compiled kernels in a
         new process), inside whatever the caller was timing: the mission's first driving
-        tick, in its response time.
+        tick, in its response time. The sensor-noise kernels run once on that render too
+        (their own random draws, thrown away: frames are unchanged), since compiling them on
+        a fresh install took 4 s of the first frame read.
         """
-        self._render(self._pose)
+        rendered = self._render(self._pose)
+        cam = self.config.camera
+        scratch = np.random.default_rng(0)
+        apply_depth_noise(rendered.depth_m, rendered.cos_incidence, cam, scratch)
+        if cam.color_noise > 0:
+            grain_kernel()(rendered.color, np.uint64(1), np.float32(cam.color_noise), np.empty_like(rendered.color))
 
     def faults(self) -> list[Fault]:
         out, self._faults = self._faults, []
