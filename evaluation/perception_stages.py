@@ -109,6 +109,7 @@ class StageRun:
 
     true_entries: int = 0
     sweep: list[dict[str, Any]] = field(default_factory=list)  # precision/recall per min_observations
+    table: Any = None  # the replayed D itself (mapping.semantic.SemanticMap)
 
     def summary(self) -> dict[str, Any]:
         """Precision and recall of the replayed D (the measure of ``semnav eval map``, on the objects in sight)."""
@@ -190,7 +191,7 @@ def run_stages(world: Any, log_path: str | Path, *, perception: Any = None, map_
                                                        e.position_m[1] - o.center_m[1]) <= TRUE_RADIUS_M
                      for o in world.objects) for e in final)
     return StageRun(world.name, len(frames), sorted(seen, key=lambda s: (s.label, s.name)), final, n_true,
-                    _sweep(world, everything, {i for i, st in stages.items() if st.sight > 0}))
+                    _sweep(world, everything, {i for i, st in stages.items() if st.sight > 0}), D)
 
 
 def _score_frame(res: Any, instance: NDArray[np.int32], objs: dict[int, Any], stages: dict[int, ObjectStages],
@@ -337,8 +338,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--param", action="append", default=[], help="SemanticMapParams override KEY=VALUE")
     ap.add_argument("--tau", type=float, default=None,
                     help="fusion IoU threshold (default: the robot's, skills.runtime.FUSION_TAU)")
-    ap.add_argument("--depth-fallback", choices=("on", "off"), default=None,
-                    help="PerceptionParams.depth_fallback (default: the pipeline's)")
+    ap.add_argument("--depth-fallback", choices=("on", "off", "unmatched"), default=None,
+                    help="PerceptionParams.depth_fallback: on = no-region (default: the pipeline's)")
+    ap.add_argument("--save-map", default=None,
+                    help="also write the replayed D there (an objects.json that semnav run/eval can use)")
     args = ap.parse_args(argv)
     console = Console(width=170)
     try:
@@ -352,7 +355,7 @@ def main(argv: list[str] | None = None) -> int:
 
             over: dict[str, Any] = {"tau": FUSION_TAU if args.tau is None else args.tau}
             if args.depth_fallback is not None:
-                over["depth_fallback"] = args.depth_fallback == "on"
+                over["depth_fallback"] = {"on": "no-region"}.get(args.depth_fallback, args.depth_fallback)
             pp = PerceptionParams(**over)
             run = run_stages(world, args.log, perception=Perception.load_default(pp), map_params=params,
                              stride=args.stride, seed=args.seed,
@@ -373,6 +376,9 @@ def main(argv: list[str] | None = None) -> int:
     console.print("min_observations sweep: " + "; ".join(
         f"k={r['min_observations']} {r['precision']:.2f}/{r['recall']:.2f}" for r in run.sweep))
     console.print("lost at: " + ", ".join(f"{k} {v}" for k, v in Counter(o.lost_at for o in run.objects).items()))
+    if args.save_map:
+        run.table.save(args.save_map)
+        console.print(f"wrote the replayed D to {args.save_map}")
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

@@ -15,6 +15,7 @@ paper's single best region.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +26,7 @@ from robot.interface import CameraIntrinsics
 from semnav.errors import InputError
 
 __all__ = ["Match", "mask_iou", "iou_matrix", "match_masks", "join_regions", "robust_centroid", "visible_width_m",
-           "fuse"]
+           "fuse", "FallbackMode", "FALLBACK_MODES"]
 
 DEFAULT_TAU = 0.8
 
@@ -168,6 +169,11 @@ def visible_width_m(points: NDArray[np.floating]) -> float:
     return float(spread.max())
 
 
+#: which detector masks ``fuse`` compares with their depth region when PointNet's regions fail them
+FallbackMode = Literal["off", "no-region", "unmatched"]
+FALLBACK_MODES: tuple[str, ...] = ("off", "no-region", "unmatched")
+
+
 def fuse(
     detections: list[Detection],
     regions: list[Region],
@@ -176,7 +182,7 @@ def fuse(
     tau: float = DEFAULT_TAU,
     min_points: int = 20,
     join_inside: float | None = 0.8,
-    depth_fallback: bool = False,
+    depth_fallback: FallbackMode | bool = "off",
 ) -> list[Match]:
     """Paper Alg. 1 lines 6-17: match masks with depth regions and locate each matched object.
 
@@ -189,10 +195,16 @@ def fuse(
         min_points: matches with fewer valid depth points in ``mask & region`` are dropped.
         join_inside: join the best region with the regions this much inside the mask (see
             the module doc); ``None`` = the best region alone, as in the paper.
-        depth_fallback: a mask that no region overlaps (PointNet labelled its surface
-            background) is compared with the depth region it lies on instead
-            (:func:`perception.pointnet.depth_region_of_mask`); the same tau applies.
+        depth_fallback: which masks are compared with the depth region they lie on
+            (:func:`perception.pointnet.depth_region_of_mask`), with the same tau, when
+            PointNet's regions fail them: ``"no-region"`` (``True``) those that no region
+            overlaps (PointNet labelled the surface background), ``"unmatched"`` every mask
+            that no region matched, ``"off"`` (``False``) none, as in the paper.
     """
+    mode = {True: "no-region", False: "off"}.get(depth_fallback, depth_fallback) \
+        if isinstance(depth_fallback, bool) else depth_fallback
+    if mode not in FALLBACK_MODES:
+        raise InputError(f"depth_fallback must be one of {', '.join(FALLBACK_MODES)}, got {depth_fallback!r}")
     if join_inside is not None and not 0.0 < join_inside <= 1.0:
         raise InputError(f"join_inside must lie in (0, 1] or be None, got {join_inside}")
     depth = np.asarray(depth_m)
@@ -204,11 +216,12 @@ def fuse(
     out: list[Match] = []
     pairs = [(i, j, iou, rmasks[j] if not joined[i] else np.logical_or.reduce([rmasks[k] for k in joined[i]]))
              for i, j, iou in match_masks(ious, tau)]
-    if depth_fallback:
+    if mode != "off":
         from perception.pointnet import depth_region_of_mask
 
+        matched = {i for i, *_ in pairs}
         for i, d in enumerate(detections):
-            if ious.shape[1] and ious[i].max() > 0.0:
+            if i in matched or (mode == "no-region" and ious.shape[1] and ious[i].max() > 0.0):
                 continue
             region = depth_region_of_mask(d.mask, depth)
             iou = mask_iou(d.mask, region)

@@ -13,13 +13,14 @@ import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from perception.detector import Detector
-from perception.fusion import fuse
+from perception.fusion import FallbackMode, fuse
 from perception.geometry import T_map_camera, camera_to_map
 from perception.pointnet import PointNetSegmenter
 from perception.types import Detection, Observation, Region
@@ -56,11 +57,17 @@ class PerceptionParams(BaseModel):
         description="frames are processed at this fraction of their "
         "resolution (the detector sees 320x240 anyway); observation masks are returned at full size",
     )
-    depth_fallback: bool = Field(
-        False,
-        description="a detector mask that no PointNet region overlaps is matched against the depth "
-        "region it lies on (perception.fusion.fuse)",
+    depth_fallback: FallbackMode = Field(
+        "off",
+        description="detector masks matched against the depth region they lie on when PointNet's regions "
+        "fail them: 'no-region' (no region overlaps the mask), 'unmatched' (no region passes tau), "
+        "'off' (perception.fusion.fuse; true/false mean 'no-region'/'off')",
     )
+
+    @field_validator("depth_fallback", mode="before")
+    @classmethod
+    def _fallback_from_bool(cls, v: Any) -> Any:
+        return {True: "no-region", False: "off"}.get(v, v) if isinstance(v, bool) else v
     centre_offset: bool = Field(
         True,
         description="move the visible-surface centroid back along the view ray by "

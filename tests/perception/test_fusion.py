@@ -143,6 +143,16 @@ def test_a_mask_without_any_region_matches_the_depth_surface_it_lies_on() -> Non
     # a mask that overlaps a PointNet region is left to the regions
     reg = Region(rect(10, 30, 20, 30), 10, 0.9)
     assert all(not x.depth_only for x in fuse([d], [reg], depth, K, tau=0.1, depth_fallback=True))
+    # "unmatched": a mask whose best region fails tau (PointNet covered half the box) is compared
+    # with its depth surface too; one the regions match keeps the region's match
+    assert fuse([d], [reg], depth, K, tau=0.6, depth_fallback="no-region") == []
+    (u,) = fuse([d], [reg], depth, K, tau=0.6, depth_fallback="unmatched")
+    assert u.depth_only and u.iou == pytest.approx(400 / 576)
+    whole = Region(rect(10, 30, 20, 40), 20, 0.9)
+    (r,) = fuse([d], [whole], depth, K, tau=0.6, depth_fallback="unmatched")
+    assert not r.depth_only and r.region_index == 0
+    with pytest.raises(InputError, match="depth_fallback"):
+        fuse([d], [], depth, K, depth_fallback="always")
     # on a flat wall with no depth edge the region stops between the two seeds: about the mask
     flat = np.full((48, 64), 2.0, np.float32)
     on_wall = depth_region_of_mask(rect(10, 30, 20, 40), flat)
