@@ -14,6 +14,9 @@ Figures printed:
   greedy (word error rate and label accuracy of each); goal <= 0.3;
 * the n-best path (``--alternatives K``, default 5): whisper's K best transcripts, each
   classified, the most confident label kept (decode time, classification time, accuracy);
+* the object-slot rescoring (``--rescore on``, the default here; :mod:`language.rescore`) on
+  the n-best path: its cost per command (median and p95 when it runs, the share of commands
+  it runs on) and the label accuracy with it; and the response time with it, as a mode of its own;
 * response time from the end of speech to a label: the endpointer's silence wait
   (audio time) + recognition + classification (wall time), also for the n-best path;
   goal <= 0.5 s (the paper's robot took 5.54 s); ``--peer-threads`` / ``--peer-workers``: a
@@ -107,6 +110,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--alternatives", type=int, default=5,
                         help="also time the n-best path: whisper's K best transcripts, the most confident label")
+    parser.add_argument("--rescore", choices=("on", "off"), default="on",
+                        help="also time the object-slot rescoring on the n-best path (language.rescore)")
     args = parser.parse_args()
 
     import torch
@@ -219,6 +224,21 @@ def main() -> None:
               f"decode median {statistics.median([h.decode_s for h in heard]):.2f} s, classifying the "
               f"{np.mean([len(h.alternatives) for h in heard]):.1f} transcripts {per_command_ms:.1f} ms per command, "
               f"label accuracy {100 * acc:.1f} % ({len(heard)} commands)")
+        if args.rescore == "on":
+            from language.rescore import SlotRescorer
+
+            rescorer = SlotRescorer(clf)
+            t0 = time.perf_counter()
+            outs = [rescorer.rescore(h) for h in heard]
+            whole_ms = 1000 * (time.perf_counter() - t0) / len(heard)
+            ran = [1000 * o.cost_s for o in outs if o.candidates]
+            acc_r = np.mean([o.result.label == e.label for o, e in zip(outs, spoken, strict=True)])
+            print(f"  + object-slot rescoring (margin {rescorer.margin:g}, confident {rescorer.confident:g}): ran on "
+                  f"{len(ran)}/{len(outs)} commands, scoring median {statistics.median(ran) if ran else 0:.0f} ms "
+                  f"p95 {_pct(ran, 95) if ran else 0:.0f} ms when it runs "
+                  f"({np.mean([o.candidates for o in outs if o.candidates] or [0]):.1f} transcripts scored), "
+                  f"{whole_ms:.0f} ms per command in all (classification included), changed "
+                  f"{sum(o.changed for o in outs)}, label accuracy {100 * acc_r:.1f} % (without: {100 * acc:.1f} %)")
 
     # Response time, with audio arriving in real time (20 ms chunks, paced by the wall clock):
     # plain = wait for the endpointer, then recognise; speculative = StreamingRecognizer. The
@@ -231,6 +251,9 @@ def main() -> None:
              ("speculative (StreamingRecognizer)", True, main_stt, speculate)]
     if nbest_stt is not None:
         modes.append((f"speculative, {args.alternatives} best transcripts", True, nbest_stt, speculate))
+        if args.rescore == "on":
+            modes.append((f"speculative, {args.alternatives} best transcripts + object-slot rescoring", True, nbest_stt,
+                          dict(speculate, rescore=True)))
         # the peer of the speculation rule: the previous path (no quiet-pause start, no end padding),
         # or, when those are already off, both switched on
         probe = StreamingRecognizer(nbest_stt, Endpointer(16000))
@@ -252,9 +275,14 @@ def main() -> None:
         modes.append((f"speculative, {peer.alternatives} best transcripts, PEER whisper {threads} thread(s) "
                       f"{workers} worker(s)", True, peer, speculate))
     records: dict[str, list[dict]] = {label: [] for label, *_ in modes}
+    rescorers: dict = {}
+    if args.rescore == "on":
+        from language.rescore import SlotRescorer
+
+        rescorers["slot"] = SlotRescorer(clf)
     for k, ((a, sr), e) in enumerate(zip(audio[: args.realtime], spoken, strict=False)):
         for label, speculative, engine, options in modes[k % len(modes):] + modes[: k % len(modes)]:
-            records[label].append(_stream_once(a, sr, e, clf, engine, speculative, options))
+            records[label].append(_stream_once(a, sr, e, clf, engine, speculative, options, rescorers))
     for label, _, engine, _ in modes:
         rows = [r for r in records[label] if r["response_s"] is not None]
         responses = [r["response_s"] for r in rows]
@@ -277,10 +305,13 @@ def main() -> None:
 
 
 def _stream_once(a: np.ndarray, sr: int, e: object, clf: object, engine: object, speculative: bool,
-                 speculate: dict) -> dict:
-    """One utterance streamed in real time through the endpointer (and StreamingRecognizer)."""
+                 speculate: dict, rescorers: dict) -> dict:
+    """One utterance streamed in real time through the endpointer (and StreamingRecognizer);
+    ``speculate["rescore"]``: the n-best read through ``rescorers["slot"]`` (SlotRescorer)."""
     from language.stt import Endpointer, StreamingRecognizer
 
+    speculate = dict(speculate)
+    rescorer = rescorers.get("slot") if speculate.pop("rescore", False) else None
     stream = np.concatenate([np.zeros(sr // 4, np.float32), a, np.zeros(2 * sr, np.float32)])
     voiced = np.flatnonzero(np.abs(a) > 0.01)
     speech_end_s = (sr // 4 + voiced[-1]) / sr
@@ -310,7 +341,10 @@ def _stream_once(a: np.ndarray, sr: int, e: object, clf: object, engine: object,
             break
     if heard is not None:
         texts = [t for t, _ in heard.alternatives]
-        result = clf.classify_alternatives(texts) if len(texts) > 1 else clf.classify(heard.text)
+        if rescorer is not None:
+            result = rescorer.rescore(heard).result
+        else:
+            result = clf.classify_alternatives(texts) if len(texts) > 1 else clf.classify(heard.text)
         record["response_s"] = time.perf_counter() - (t0 + speech_end_s)
         record["decode_s"] = heard.decode_s
         record["right"] = result.label == e.label

@@ -301,6 +301,11 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
                         "transcript only; at most --beam-size)")
     p.add_argument("--also-weights", type=Path, default=None, metavar="FILE",
                    help="also score this head on the same sets and, for --speech, the very same transcripts")
+    p.add_argument("--rescore", choices=("on", "off"), default="off",
+                   help="--speech: also rescore the object slot acoustically (language.rescore) and report it beside "
+                        "the plain pipeline, on the same audio")
+    p.add_argument("--rescore-margin", type=float, default=None, metavar="NATS",
+                   help="the rescorer's margin (default: SlotRescorer's)")
     p.add_argument("--json", type=Path, default=None, help="also write all figures to this JSON file")
     _add_backend(p)
     p.add_argument("--also-backend", choices=("onnx", "onnx-int8", "torch"), default=None,
@@ -383,19 +388,31 @@ def _run_eval(args: argparse.Namespace) -> int:
             _error(str(exc))
             return EXIT_INVALID
         tts = TextToSpeech(speak_aloud=False)
+        rescorers = []
+        if args.rescore == "on":
+            from language.rescore import SlotRescorer
+
+            rescorers.append(SlotRescorer(classifier) if args.rescore_margin is None
+                             else SlotRescorer(classifier, margin=args.rescore_margin))
         with Progress(console=console) as bar:
             task = bar.add_task("synthesize, recognise, classify", total=len(examples))
             report = evaluate_speech(classifier, stt, tts, examples, rng,
                                      progress=lambda done, total: bar.update(task, completed=done),
-                                     use_alternatives=args.alternatives > 1)
+                                     use_alternatives=args.alternatives > 1, rescorers=rescorers)
         reports = {"whisper + classifier": report}
         if other is not None:
             reports[f"whisper + {other_name.strip()}"] = rescore_speech(report, other, args.alternatives > 1)
+        if rescorers:
+            from language.evaluate import rescored_report
+
+            reports["whisper + slot rescoring + classifier"] = rescored_report(report)
+            figures["rescoring"] = _rescoring_figures(console, report)
         _print_scores(console, f"from synthesized speech: {len(examples)} commands, WER "
                       f"{100 * report.wer:.1f} %, STT real-time factor {report.real_time_factor:.2f}",
                       {k: r.scores for k, r in reports.items()})
         for name, r in reports.items():
-            key = "speech" if r is report else f"speech {other_name.strip()}"
+            key = "speech" if r is report else (
+                "speech rescored" if "rescoring" in name else f"speech {other_name.strip()}")
             figures[key] = r.as_dict()
             by_voice = figures[key]["label_accuracy_by_voice"]  # type: ignore[index]
             console.print(f"{name}: label accuracy by voice: "
@@ -404,6 +421,128 @@ def _run_eval(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps(figures, indent=2))
         console.print(f"wrote {args.json}")
     return EXIT_OK
+
+
+# --- eval rescore ---------------------------------------------------------------------------
+_SWEEP_MARGINS = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0)
+_SWEEP_CONFIDENT = (0.5, 0.8, 0.9, 0.95, 0.99, 1.0)
+
+
+def _configure_eval_rescore(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--dev", type=int, default=300, metavar="N",
+                   help="spoken training commands to speak again and recognise (the development set; default 300)")
+    p.add_argument("--seed", type=int, default=100,
+                   help="which development commands are drawn (not 0 or 1: the committed spoken training sets)")
+    p.add_argument("--scope", choices=("whole", "slot", "both"), default="both",
+                   help="what a candidate's score sums (see language.rescore.SCOPES)")
+    p.add_argument("--max-texts", type=int, default=16, help="transcripts scored per command at most")
+    p.add_argument("--stt-threads", type=int, default=1, help="whisper CPU threads")
+    p.add_argument("--json", type=Path, default=None, help="also write the sweep to this JSON file")
+
+
+def _run_eval_rescore(args: argparse.Namespace) -> int:
+    """Choose the rescorer's margin and confidence on spoken *training* commands (never the evaluation sets)."""
+    _quiet_libraries()
+    import numpy as np
+    from rich.console import Console
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from language.evaluate import evaluate_speech, rescored_report, spoken_dev_set
+    from language.intent import IntentClassifier
+    from language.rescore import SlotRescorer
+    from language.stt import create_stt
+    from language.tts import TextToSpeech
+    from semnav.errors import ConfigError, InputError, ModelError
+
+    console = Console()
+    if not 1 <= args.dev <= 5000:
+        _error(f"--dev must be between 1 and 5000, got {args.dev}")
+        return EXIT_INVALID
+    scopes = ("whole", "slot") if args.scope == "both" else (args.scope,)
+    try:
+        classifier = IntentClassifier.load()
+        examples, plan = spoken_dev_set(args.dev, args.seed)
+        stt = create_stt("whisper", cpu_threads=max(1, args.stt_threads), alternatives=5)
+        rescorers = [SlotRescorer(classifier, margin=1e9, confident=1.0, scope=s, max_texts=args.max_texts)
+                     for s in scopes]
+    except (ModelError, InputError, ConfigError, ValueError) as exc:
+        _error(str(exc))
+        return EXIT_FAILURE
+    tts = TextToSpeech(speak_aloud=False)
+    with Progress(console=console) as bar:
+        task = bar.add_task("speak, recognise, rescore (development set)", total=len(examples))
+        report = evaluate_speech(classifier, stt, tts, examples, np.random.default_rng(args.seed), plan=plan,
+                                 progress=lambda done, total: bar.update(task, completed=done),
+                                 use_alternatives=True, rescorers=rescorers)
+    negatives = sum(c.truth is None for c in report.cases)
+    plain_false = sum(c.truth is None and c.predicted is not None for c in report.cases)
+    console.print(f"development set: {len(examples)} spoken training commands ({negatives} naming nothing), WER "
+                  f"{100 * report.wer:.1f} %, whisper's 5 best: label accuracy {100 * report.scores.accuracy:.1f} %, "
+                  f"negatives named an object: {plain_false}")
+    sweep: list[dict[str, object]] = []
+    for index, scope in enumerate(scopes):
+        table = Table(title=f"rescoring, scope {scope}: accuracy (+fixed -broken, negatives named an object)")
+        table.add_column("confident")
+        for m in _SWEEP_MARGINS:
+            table.add_column(f"margin {m:g}")
+        for conf in _SWEEP_CONFIDENT:
+            cells = []
+            for m in _SWEEP_MARGINS:
+                r = rescored_report(report, index, m, conf)
+                pairs = list(zip(report.cases, r.cases, strict=True))
+                fixed = sum(a.predicted != a.truth and b.predicted == b.truth for a, b in pairs)
+                broken = sum(a.predicted == a.truth and b.predicted != b.truth for a, b in pairs)
+                false = sum(b.truth is None and b.predicted is not None for _, b in pairs)
+                cells.append(f"{100 * r.scores.accuracy:.1f} (+{fixed} -{broken}, {false})")
+                sweep.append({"scope": scope, "confident": conf, "margin": m, "accuracy": round(r.scores.accuracy, 4),
+                              "macro_f1": round(r.scores.macro_f1, 4), "fixed": fixed, "broken": broken,
+                              "negatives_false_label": false})
+            table.add_row(f"{conf:g}", *cells)
+        console.print(table)
+    if args.json:
+        args.json.write_text(json.dumps({"n": len(examples), "negatives": negatives, "wer": round(report.wer, 4),
+                                         "plain_accuracy": round(report.scores.accuracy, 4),
+                                         "plain_negatives_false_label": plain_false, "sweep": sweep}, indent=1))
+        console.print(f"wrote {args.json}")
+    return EXIT_OK
+
+
+def _rescoring_figures(console: object, report: object) -> dict[str, object]:
+    """What the rescorer changed on the cases of ``report`` (fixed, broken, negatives' false labels, cost)."""
+    import numpy as np
+
+    cases = report.cases  # type: ignore[attr-defined]
+    rows = [(c, c.rescored[0]) for c in cases]
+    fixed = [(c, r) for c, r in rows if c.predicted != c.truth and r.result.label == c.truth]
+    broken = [(c, r) for c, r in rows if c.predicted == c.truth and r.result.label != c.truth]
+    negatives = [(c, r) for c, r in rows if c.truth is None]
+    ran = [r.cost_s for _, r in rows if r.candidates]
+    costs = np.asarray([r.cost_s for _, r in rows]) * 1000.0
+    out = {
+        "changed": sum(r.changed for _, r in rows),
+        "fixed": [{"text": c.text, "heard": c.transcript, "rescored": r.text, "label": r.result.label}
+                  for c, r in fixed],
+        "broken": [{"text": c.text, "truth": c.truth, "heard": c.transcript, "rescored": r.text,
+                    "label": r.result.label} for c, r in broken],
+        "negatives": len(negatives),
+        "negatives_false_label_plain": sum(c.predicted is not None for c, _ in negatives),
+        "negatives_false_label_rescored": sum(r.result.label is not None for _, r in negatives),
+        "rescored_share": round(len(ran) / len(rows), 4) if rows else 0.0,
+        "cost_ms_mean_all": round(float(costs.mean()), 1) if rows else 0.0,
+        "cost_ms_median_when_run": round(1000 * float(np.median(ran)), 1) if ran else 0.0,
+        "cost_ms_p95_when_run": round(1000 * float(np.percentile(ran, 95)), 1) if ran else 0.0,
+    }
+    console.print(f"slot rescoring: ran on {len(ran)} of {len(rows)} commands "  # type: ignore[attr-defined]
+                  f"(median {out['cost_ms_median_when_run']} ms, p95 {out['cost_ms_p95_when_run']} ms), "
+                  f"changed {out['changed']}, fixed {len(fixed)}, broke "
+                  f"{len(broken)}; negatives named an object: {out['negatives_false_label_plain']} -> "
+                  f"{out['negatives_false_label_rescored']} of {len(negatives)}")
+    for c, r in fixed:
+        console.print(f"  fixed: '{c.transcript}' -> '{r.text}' ({r.result.label})")  # type: ignore[attr-defined]
+    for c, r in broken:
+        console.print(f"  broke: '{c.transcript}' -> '{r.text}' ({r.result.label}, truth {c.truth})")  # type: ignore[attr-defined]
+    return out
 
 
 COMMANDS: list[Command] = [
@@ -417,4 +556,6 @@ COMMANDS: list[Command] = [
             _configure_confusions, _run_confusions),
     Command(("eval", "intent"), "evaluate the intent classifier (generated, HuRIC, speech)", _configure_eval,
             _run_eval),
+    Command(("eval", "rescore"), "choose the slot rescorer's settings on spoken training commands (dev set)",
+            _configure_eval_rescore, _run_eval_rescore),
 ]

@@ -31,6 +31,7 @@ from language.vocabulary import KeywordMatcher
 
 if TYPE_CHECKING:
     from language.intent import IntentClassifier
+    from language.rescore import Rescored, SlotRescorer
     from language.stt import SpeechToText
     from language.tts import TextToSpeech
 
@@ -46,6 +47,9 @@ __all__ = [
     "rescore_speech",
     "SPEECH_VOICES",
     "default_heldout",
+    "spoken_dev_set",
+    "rescored_report",
+    "SpokenPlan",
 ]
 
 NONE_LABEL = "(not understood)"
@@ -159,6 +163,7 @@ class SpeechCase:
     decode_s: float
     classify_s: float
     alternatives: tuple[str, ...] = ()
+    rescored: tuple[Rescored, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -201,21 +206,32 @@ def evaluate_speech(
     timer: Callable[[], float] | None = None,
     progress: Callable[[int, int], None] | None = None,
     use_alternatives: bool = False,
+    plan: Sequence[SpokenPlan] | None = None,
+    rescorers: Sequence[SlotRescorer] = (),
 ) -> SpeechReport:
     """Speak each example with a random voice and rate, recognise it, classify the transcript.
 
     With ``use_alternatives`` every transcript of the recogniser's n-best is classified and
     the most confident result counts (:meth:`IntentClassifier.classify_alternatives`); the
-    word error rate is always that of the best transcript.
+    word error rate is always that of the best transcript. ``plan`` gives each example's
+    voice, rate and pitch instead of drawing them from ``rng``. Each of ``rescorers`` also
+    rescores every recognition (:class:`language.rescore.SlotRescorer`, same audio and
+    transcripts); their results are in :attr:`SpeechCase.rescored`, and
+    :func:`rescored_report` makes a report of them.
     """
     import time
 
+    if plan is not None and len(plan) != len(examples):
+        raise ValueError(f"{len(examples)} examples but a plan for {len(plan)}")
     timer = timer or time.perf_counter
     cases = []
     for i, ex in enumerate(examples):
-        voice = voices[int(rng.integers(len(voices)))]
-        rate = int(rng.integers(rates_wpm[0], rates_wpm[1] + 1))
-        pitch = int(rng.integers(35, 66))
+        if plan is not None:
+            voice, rate, pitch = plan[i].voice, plan[i].rate_wpm, plan[i].pitch
+        else:
+            voice = voices[int(rng.integers(len(voices)))]
+            rate = int(rng.integers(rates_wpm[0], rates_wpm[1] + 1))
+            pitch = int(rng.integers(35, 66))
         audio, sr = tts.synthesize(ex.text, voice=voice, rate_wpm=rate, pitch=pitch)
         heard = stt.transcribe(audio, sr)
         t0 = timer()
@@ -224,8 +240,9 @@ def evaluate_speech(
         else:
             result = classifier.classify(heard.text)
         classify_s = timer() - t0
+        rescored = tuple(r.rescore(heard, use_alternatives) for r in rescorers)
         cases.append(SpeechCase(ex.text, ex.label, voice, rate, heard.text, result.label, heard.audio_s,
-                                heard.decode_s, classify_s, tuple(t for t, _ in heard.alternatives)))
+                                heard.decode_s, classify_s, tuple(t for t, _ in heard.alternatives), rescored))
         if progress:
             progress(i + 1, len(examples))
     return _speech_report(cases)
@@ -256,3 +273,59 @@ def rescore_speech(
             result = classifier.classify(c.transcript)
         cases.append(dataclasses.replace(c, predicted=result.label))
     return _speech_report(cases)
+
+
+def rescored_report(report: SpeechReport, index: int = 0, margin: float | None = None,
+                    confident: float | None = None) -> SpeechReport:
+    """``report`` with each case's label the one its ``index``-th rescorer gave.
+
+    With ``margin`` and ``confident`` the label is the one a rescorer with those settings
+    would have given (:meth:`language.rescore.Rescored.label_at`; for a sweep made with a
+    large margin and ``confident=1``); else the rescorer's own.
+    """
+    import dataclasses
+
+    cases = []
+    for c in report.cases:
+        r = c.rescored[index]
+        label = r.result.label if margin is None else r.label_at(margin, 1.0 if confident is None else confident)
+        cases.append(dataclasses.replace(c, predicted=label))
+    return _speech_report(cases)
+
+
+@dataclass(frozen=True)
+class SpokenPlan:
+    """How one command is spoken: espeak-ng voice, rate (words per minute) and pitch (0-99)."""
+
+    voice: str
+    rate_wpm: int
+    pitch: int
+
+
+def spoken_dev_set(count: int, seed: int = 100, negatives_share: float = 0.2
+                   ) -> tuple[list[Example], list[SpokenPlan]]:
+    """A development set from the *training* side: about ``count`` new training commands to speak.
+
+    Commands of the training templates (:data:`language.datagen.TRAIN_TEMPLATES`,
+    :data:`~language.datagen.TRAIN_NEGATIVES`), each with a training voice, rate and pitch
+    drawn as :func:`language.speechdata.make_spoken_set` draws them, about
+    ``negatives_share`` naming nothing (at least one command per class is made; the first
+    ``count`` of the shuffled list are returned). ``seed`` must not be one of the committed spoken sets'
+    (0 and 1): the intent head was trained on those very transcripts, so they would measure
+    its memory, not the recogniser. Thresholds are chosen on this set, never on the
+    evaluation sets.
+    """
+    from language.datagen import TRAIN_NEGATIVES, TRAIN_TEMPLATES, generate
+    from language.speechdata import _SEED_OFFSET, TRAINING_VOICES, default_spoken_files
+
+    used = {0, 1} | {int(p.stem.rsplit("seed", 1)[1]) for p in default_spoken_files() if "seed" in p.stem}
+    if seed in used:
+        raise ValueError(f"seed {seed} made a committed spoken training set; the intent head has read its "
+                         f"transcripts (pick another seed)")
+    per_class = max(1, round(count * (1.0 - negatives_share) / 80))
+    negatives = max(0, count - 80 * per_class)
+    rng = np.random.default_rng(seed + _SEED_OFFSET)
+    examples = generate(TRAIN_TEMPLATES, TRAIN_NEGATIVES, per_class, negatives, rng, speech_noise=0.0)
+    plan = [SpokenPlan(TRAINING_VOICES[int(rng.integers(len(TRAINING_VOICES)))], int(rng.integers(120, 201)),
+                       int(rng.integers(30, 71))) for _ in examples]
+    return examples[:count], plan[:count]

@@ -33,6 +33,7 @@ from semnav.errors import ConfigError, DriverError, InputError, MissingDependenc
 __all__ = [
     "Segment",
     "Transcript",
+    "Acoustics",
     "SpeechToText",
     "WhisperSpeechToText",
     "GoogleSpeechToText",
@@ -83,6 +84,8 @@ class Transcript:
         engine: the engine's ``type`` name.
         alternatives: the engine's best transcripts, best first, each with its confidence
             (the first is ``text``); more than one only when the engine was asked for them.
+        acoustics: what the engine heard, kept so that other texts can be scored against the
+            same audio (:class:`Acoustics`; whisper's speech window only, else None).
     """
 
     text: str
@@ -93,6 +96,7 @@ class Transcript:
     segments: tuple[Segment, ...] = ()
     engine: str = ""
     alternatives: tuple[tuple[str, float], ...] = ()
+    acoustics: Acoustics | None = field(default=None, compare=False, repr=False)
 
     @property
     def real_time_factor(self) -> float:
@@ -116,6 +120,45 @@ class Transcript:
                 for s in self.segments
             ],
         }
+
+
+class Acoustics:
+    """Whisper's encoding of one utterance, to score given texts against it (forced decoding).
+
+    :meth:`token_logprobs` runs the decoder alone over each text (CTranslate2's
+    ``Whisper.align``) and returns the log-probability of every text token: how well the
+    text fits the audio, with the audio encoded once. It reads only the encoded speech (plus
+    ``tail_s``), not the 30 s window with its encoded silence, and no vocabulary prompt: the
+    prompt's 213 tokens and the window's 1500 frames made one text cost 0.1-0.2 s, the
+    speech and the start tokens alone about 10 ms (docs/language.md).
+
+    Made by :class:`WhisperSpeechToText` (``window="speech"``); held by a
+    :class:`Transcript` as ``acoustics``.
+    """
+
+    def __init__(self, decoder: _SpeechWindowDecoder, encoded: np.ndarray, frames: int) -> None:
+        self._decoder = decoder
+        self._encoded = encoded
+        self.frames = frames
+
+    def tokens(self, text: str) -> list[int]:
+        """The decoder's tokens for ``text`` as a transcript (a leading space, as whisper writes it)."""
+        return self._decoder.text_tokens(text)
+
+    def token_logprobs(self, texts: list[str], full_window: bool = False) -> list[np.ndarray]:
+        """For each text, the natural log-probability of each of its tokens given the audio.
+
+        ``full_window``: the decoder reads the whole 30 s window (the speech and the encoded
+        silence after it), as the beam search did; slower (about 5 times here).
+
+        Raises:
+            InputError: ``texts`` is empty, too many (more than 64) or holds an empty text.
+        """
+        if not texts or len(texts) > 64:
+            raise InputError(f"give between 1 and 64 texts to score, got {len(texts)}")
+        if any(not isinstance(t, str) or not t.strip() for t in texts):
+            raise InputError("every text to score must be a non-empty string")
+        return self._decoder.score(self._encoded, self.frames, [self.tokens(t) for t in texts], full_window)
 
 
 class SpeechToText(Protocol):
@@ -285,7 +328,7 @@ class WhisperSpeechToText:
             speech = _trim_to_speech(samples) if self.vad_filter else samples
             if speech.size == 0:
                 return Transcript("", 0.0, self.language, audio_s, self._timer() - t0, (), self.type_name)
-            hypotheses = self._decoder.decode(speech, self.beam_size, self.alternatives, self.tail_s)
+            hypotheses, acoustics = self._decoder.decode(speech, self.beam_size, self.alternatives, self.tail_s)
             decode_s = self._timer() - t0
             text, avg_logprob, no_speech_prob = hypotheses[0]
             if not text or (no_speech_prob > _NO_SPEECH_PROB and avg_logprob < _LOW_LOGPROB):
@@ -293,7 +336,7 @@ class WhisperSpeechToText:
             segments = (Segment(0.0, audio_s, text, avg_logprob, no_speech_prob),)
             alternatives = tuple((t, float(np.exp(lp))) for t, lp, _ in hypotheses if t)
             return Transcript(text, float(np.exp(avg_logprob)), self.language, audio_s, decode_s, segments,
-                              self.type_name, alternatives)
+                              self.type_name, alternatives, acoustics)
         raw_segments, info = self.model.transcribe(
             samples,
             language=self.language,
@@ -360,6 +403,7 @@ class _SpeechWindowDecoder:
         if prompt:
             self._prompt = [tok.sot_prev] + tok.encode(" " + prompt.strip())[-(model.max_length // 2 - 1):]
         self._prompt += list(tok.sot_sequence) + [tok.no_timestamps]
+        self._start = list(tok.sot_sequence) + [tok.no_timestamps]  # scoring reads no prompt (Acoustics)
         self._suppress = list(get_suppressed_tokens(tok, [-1]))
         silent = np.zeros((1, model.feature_extractor.mel_filters.shape[0], _WINDOW_FRAMES), dtype=np.float32)
         self._silence = self._encode(silent)
@@ -369,8 +413,9 @@ class _SpeechWindowDecoder:
         return np.asarray(self._model.model.encode(view, to_cpu=True))
 
     def decode(self, speech: np.ndarray, beam_size: int, alternatives: int, tail_s: float
-               ) -> list[tuple[str, float, float]]:
-        """[(text, mean token log-probability, P(no speech))] for the best ``alternatives`` transcripts."""
+               ) -> tuple[list[tuple[str, float, float]], Acoustics]:
+        """[(text, mean token log-probability, P(no speech))] for the best ``alternatives``
+        transcripts, and the encoded speech to score other texts with."""
         features = self._model.feature_extractor(speech)
         n = min(features.shape[1] + round(100 * tail_s), _WINDOW_FRAMES)
         n += n % 2
@@ -391,7 +436,20 @@ class _SpeechWindowDecoder:
             # CTranslate2 returns the length-normalised score; back to a mean per token (EOT counted)
             mean_logprob = float(score) * len(words) / (len(words) + 1)
             out.append((self._tokenizer.decode(words).strip(), mean_logprob, float(result.no_speech_prob)))
-        return out
+        return out, Acoustics(self, head, n)
+
+    def text_tokens(self, text: str) -> list[int]:
+        return list(self._tokenizer.encode(" " + text.strip()))
+
+    def score(self, head: np.ndarray, frames: int, texts: list[list[int]], full_window: bool = False
+              ) -> list[np.ndarray]:
+        """Log-probability of each token of each text given the encoded speech ``head`` (forced decoding)."""
+        if full_window:
+            head = np.concatenate([head, self._silence[:, head.shape[1]:]], axis=1)
+        batch = np.ascontiguousarray(np.repeat(head, len(texts), axis=0))
+        results = self._model.model.align(self._ct2.StorageView.from_array(batch), self._start, texts,
+                                          [frames] * len(texts), median_filter_width=1)
+        return [np.log(np.maximum(np.asarray(r.text_token_probs, dtype=np.float64), 1e-30)) for r in results]
 
 
 def default_phrase_hints() -> list[str]:

@@ -34,6 +34,7 @@ class Heard(BaseModel):
     speech_end_ns: int | None = None
     label: str | None = None
     probability: float | None = None
+    rescored_from: str | None = None
 
 
 class Said(BaseModel):
@@ -84,6 +85,15 @@ class Listen(Skill):
             1, ge=1, le=10,
             description="also write the recogniser's best N transcripts to heard_alternatives (for "
                         "classify_intent's alternatives: true; the stt engine must be built with alternatives=N)")
+        rescore: bool = Field(
+            False,
+            description="rescore the object slot against the robot's object phrases with the recogniser's own "
+                        "acoustic scores (language.rescore.SlotRescorer, needs the intent service); a rescored "
+                        "transcript replaces heard and heard_alternatives")
+        rescore_margin: float | None = Field(
+            None, ge=0.0, le=50.0,
+            description="the rescorer's margin in nats (None: SlotRescorer's default, chosen on spoken training "
+                        "commands)")
 
     params: Params
     WRITES = {"heard": str, "speech_end_ns": int}
@@ -105,6 +115,12 @@ class Listen(Skill):
                                          min_silence_ms=self.params.min_silence_ms)
             self._pool: ThreadPoolExecutor | None = None
             self.streaming: StreamingRecognizer | None = None
+            self.rescorer: Any = None
+            if self.params.rescore:
+                from language.rescore import SlotRescorer
+
+                margin = {} if self.params.rescore_margin is None else {"margin": self.params.rescore_margin}
+                self.rescorer = SlotRescorer(self.services.get("intent"), **margin)
             speculate = self.params.speculate_after_ms
             if not self.services.clock.is_simulated and 0.0 < speculate < self.params.min_silence_ms:
                 self.streaming = StreamingRecognizer(self.stt, self.endpointer, speculate_after_ms=speculate)
@@ -118,18 +134,23 @@ class Listen(Skill):
             self.endpointer.reset()
         services.robot.microphone.read()  # what was said before we listened is not the request
         self.pending: Future[Any] | None = None
+        self.rescoring: Future[Any] | None = None
         self.speech_end_ns = 0
         self.feedback_message = "listening"
 
-    def _recognise(self, audio: np.ndarray) -> None:
+    def _run(self, fn: Any, *args: Any) -> Future[Any]:
+        """``fn(*args)`` now (simulated, lockstep clock) or in the worker thread (real time)."""
         services = self.require_services()
         if services.clock.is_simulated:
-            self.pending = Future()
-            self.pending.set_result(self.stt.transcribe(audio, SAMPLE_RATE_HZ))
-        else:
-            if self._pool is None:
-                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stt")
-            self.pending = self._pool.submit(self.stt.transcribe, audio, SAMPLE_RATE_HZ)
+            done: Future[Any] = Future()
+            done.set_result(fn(*args))
+            return done
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stt")
+        return self._pool.submit(fn, *args)
+
+    def _recognise(self, audio: np.ndarray) -> None:
+        self.pending = self._run(self.stt.transcribe, audio, SAMPLE_RATE_HZ)
 
     def update(self) -> Status:
         services = self.require_services()
@@ -151,14 +172,26 @@ class Listen(Skill):
             else:
                 self.feedback_message = "listening (speech)" if self.endpointer.speech_started else "listening"
                 return Status.RUNNING
-        if self.pending is None or not self.pending.done():
+        if self.rescoring is None:
+            if self.pending is None or not self.pending.done():
+                return Status.RUNNING
+            result = self.pending.result()
+            if self.rescorer is not None and result.text.strip():
+                self.rescoring = self._run(self.rescorer.rescore, result, self.params.alternatives > 1)
+                self.feedback_message = "rescoring the object"
+        if self.rescoring is not None and not self.rescoring.done():
             return Status.RUNNING
         result = self.pending.result()
-        self.pending = None
+        rescored = self.rescoring.result() if self.rescoring is not None else None
+        self.pending = self.rescoring = None
         text = result.text.strip()
+        heard_from = None
+        if rescored is not None and rescored.changed:
+            heard_from, text = text, rescored.text.strip()
         self.last_heard = (now, text)  # what evaluation records (ask_again clears "heard")
         services.telemetry.publish("/speech/heard", Heard(text=text, confidence=result.confidence,
-                                                          speech_end_ns=self.speech_end_ns), now)
+                                                          speech_end_ns=self.speech_end_ns,
+                                                          rescored_from=heard_from), now)
         if not text:
             self.feedback_message = "heard only noise"
             return Status.FAILURE
@@ -166,15 +199,17 @@ class Listen(Skill):
         self.write("speech_end_ns", int(self.speech_end_ns))
         if self.params.alternatives > 1:
             readings = [t.strip() for t, _ in result.alternatives[: self.params.alternatives] if t.strip()]
-            self.write("heard_alternatives", readings or [text])
-        self.feedback_message = f"heard '{text}'"
+            # a rescored transcript is the reading: the n-best it was chosen over would outvote it
+            self.write("heard_alternatives", [text] if heard_from is not None else readings or [text])
+        self.feedback_message = f"heard '{text}'" + (f" (rescored from '{heard_from}')" if heard_from else "")
         return Status.SUCCESS
 
     def terminate(self, new_status: Status) -> None:
-        pending = getattr(self, "pending", None)
-        if pending is not None and new_status == Status.INVALID:
-            pending.cancel()
-        self.pending = None
+        for name in ("pending", "rescoring"):
+            future = getattr(self, name, None)
+            if future is not None and new_status == Status.INVALID:
+                future.cancel()
+            setattr(self, name, None)
 
 
 class ClassifyIntent(Skill):

@@ -96,3 +96,27 @@ def test_a_tree_must_declare_the_alternatives_key() -> None:
     text = NBEST_TREE.replace("  heard_alternatives: {type: list}\n", "")
     with pytest.raises(ConfigError, match="heard_alternatives"):
         build(load_tree_text(text, default_registry()))
+
+
+RESCORE_TREE = NBEST_TREE.replace("alternatives: 3}}", "alternatives: 3, rescore: true, rescore_margin: 5.0}}")
+
+
+def test_listen_rescores_a_misheard_object(model_cache: dict[str, Any], sim_services: Any, start_tree: Any) -> None:
+    """A development command (training template and voice): whisper hears "Laura" for "lorry";
+    rescored (with a wider margin than the default: the "lorry" reading is 4.5 nats less likely),
+    the transcript names the truck and classify_intent reads it."""
+    from language.intent import IntentClassifier
+
+    services = sim_services()
+    robot = SimRobot(load_world("apartment"), services.clock, np.random.default_rng(1))
+    services.robot = robot
+    commander = Commander(robot.microphone, np.random.default_rng(2), voices=("en-gb-scotland",), rate_wpm=(150, 150))
+    services.config["utterance"] = commander.say("I need my lorry thanks", round(0.5 * NS_PER_S))
+    services.factories["stt"] = lambda s: model_cache.setdefault("stt_nbest3", create_stt("whisper", alternatives=3))
+    services.factories["intent"] = lambda s: model_cache.setdefault("intent", IntentClassifier.load())
+    run = start_tree(RESCORE_TREE, services)
+    assert run.run(10.0).value == "SUCCESS"
+    heard = services.telemetry.on("/speech/heard")
+    assert heard and heard[0].rescored_from is not None and "lorry" not in heard[0].rescored_from.lower()
+    assert "lorry" in run.bb("heard").lower() and run.bb("heard_alternatives") == [run.bb("heard")]
+    assert run.bb("target_label") == "truck"
