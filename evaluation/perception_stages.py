@@ -339,7 +339,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tau", type=float, default=None,
                     help="fusion IoU threshold (default: the robot's, skills.runtime.FUSION_TAU)")
     ap.add_argument("--depth-fallback", choices=("on", "off", "unmatched"), default=None,
-                    help="PerceptionParams.depth_fallback: on = no-region (default: the pipeline's)")
+                    help="PerceptionParams.depth_fallback: on = no-region (default: the robot's, "
+                         "skills.runtime.FUSION_FALLBACK)")
     ap.add_argument("--save-map", default=None,
                     help="also write the replayed D there (an objects.json that semnav run/eval can use)")
     args = ap.parse_args(argv)
@@ -351,9 +352,10 @@ def main(argv: list[str] | None = None) -> int:
         with Progress(TextColumn("replaying tour frames"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                       console=console) as bar:
             task = bar.add_task("frames", total=None)
-            from skills.runtime import FUSION_TAU
+            from skills.runtime import FUSION_FALLBACK, FUSION_TAU
 
-            over: dict[str, Any] = {"tau": FUSION_TAU if args.tau is None else args.tau}
+            over: dict[str, Any] = {"tau": FUSION_TAU if args.tau is None else args.tau,
+                                    "depth_fallback": FUSION_FALLBACK}
             if args.depth_fallback is not None:
                 over["depth_fallback"] = {"on": "no-region"}.get(args.depth_fallback, args.depth_fallback)
             pp = PerceptionParams(**over)

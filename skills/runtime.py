@@ -70,6 +70,10 @@ STT_ALTERNATIVES = 5
 #: library's default is 0.8): 0.6 gave the better D on the built-in apartment's tour replay
 #: (precision / recall 0.48 / 0.41 against 0.45 / 0.19 at 0.8; docs/perception.md)
 FUSION_TAU = 0.6
+#: detector masks that no PointNet region matches are located on their depth surface
+#: (``PerceptionParams.depth_fallback``): on the built-in apartment's tour replay D's recall went
+#: 0.37 -> 0.85 and precision 0.53 -> 0.24, and its 20 missions 20 % -> 35 % SR (docs/perception.md)
+FUSION_FALLBACK = "unmatched"
 SIM_CAMERA_HZ = 3.0
 """Frame rate of the simulated D435i in missions (each frame is ray-cast on the CPU)."""
 
@@ -259,7 +263,8 @@ def register_factories(services: Any, maps: MapFiles, *, touring: bool, model_ca
     def perception(_: Any) -> Any:
         from perception.pipeline import Perception, PerceptionParams
 
-        return _cached(cache, "perception", lambda: Perception.load_default(PerceptionParams(tau=FUSION_TAU)))
+        return _cached(cache, "perception", lambda: Perception.load_default(
+            PerceptionParams(tau=FUSION_TAU, depth_fallback=FUSION_FALLBACK)))
 
     def semantic_map(s: Any) -> Any:
         from mapping.semantic import SemanticMap
