@@ -429,10 +429,12 @@ _SWEEP_CONFIDENT = (0.5, 0.8, 0.9, 0.95, 0.99, 1.0)
 
 
 def _configure_eval_rescore(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--dev", type=int, default=300, metavar="N",
-                   help="spoken training commands to speak again and recognise (the development set; default 300)")
-    p.add_argument("--seed", type=int, default=100,
-                   help="which development commands are drawn (not 0 or 1: the committed spoken training sets)")
+    p.add_argument("--dev", type=int, nargs="+", default=[300], metavar="N",
+                   help="new spoken training commands to speak and recognise (the development set; default 300); "
+                        "one count per --seed")
+    p.add_argument("--seed", type=int, nargs="+", default=[100],
+                   help="which development commands are drawn, one set per seed (not 0 or 1: the committed "
+                        "spoken training sets)")
     p.add_argument("--scope", choices=("whole", "slot", "both"), default="both",
                    help="what a candidate's score sums (see language.rescore.SCOPES)")
     p.add_argument("--max-texts", type=int, default=16, help="transcripts scored per command at most")
@@ -456,13 +458,17 @@ def _run_eval_rescore(args: argparse.Namespace) -> int:
     from semnav.errors import ConfigError, InputError, ModelError
 
     console = Console()
-    if not 1 <= args.dev <= 5000:
-        _error(f"--dev must be between 1 and 5000, got {args.dev}")
+    if len(args.dev) != len(args.seed) or not all(1 <= n <= 5000 for n in args.dev):
+        _error(f"--dev must be between 1 and 5000, once per --seed; got --dev {args.dev} for --seed {args.seed}")
         return EXIT_INVALID
     scopes = ("whole", "slot") if args.scope == "both" else (args.scope,)
     try:
         classifier = IntentClassifier.load()
-        examples, plan = spoken_dev_set(args.dev, args.seed)
+        examples, plan = [], []
+        for count, seed in zip(args.dev, args.seed, strict=True):
+            more, more_plan = spoken_dev_set(count, seed)
+            examples += more
+            plan += more_plan
         stt = create_stt("whisper", cpu_threads=max(1, args.stt_threads), alternatives=5)
         rescorers = [SlotRescorer(classifier, margin=1e9, confident=1.0, scope=s, max_texts=args.max_texts)
                      for s in scopes]
@@ -472,7 +478,7 @@ def _run_eval_rescore(args: argparse.Namespace) -> int:
     tts = TextToSpeech(speak_aloud=False)
     with Progress(console=console) as bar:
         task = bar.add_task("speak, recognise, rescore (development set)", total=len(examples))
-        report = evaluate_speech(classifier, stt, tts, examples, np.random.default_rng(args.seed), plan=plan,
+        report = evaluate_speech(classifier, stt, tts, examples, np.random.default_rng(0), plan=plan,
                                  progress=lambda done, total: bar.update(task, completed=done),
                                  use_alternatives=True, rescorers=rescorers)
     negatives = sum(c.truth is None for c in report.cases)

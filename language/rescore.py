@@ -269,9 +269,11 @@ class SlotRescorer:
     Args:
         classifier: the intent classifier (it reads every transcript).
         margin: the most a candidate's log-probability (natural log, summed as ``scope``
-            says) may be below the heard transcript's and still replace it.
+            says) may be below the heard transcript's and still replace it. 2 nats: on 900
+            new spoken training commands (``semnav eval rescore``) margins 2, 4 and 5 scored
+            alike and 2 broke least (docs/language.md).
         confident: a label at least this probable whose phrase is in the transcript is kept
-            without rescoring.
+            without rescoring (0.99 scored best on those commands).
         per_slot: object phrases nearest in phonemes tried in each slot.
         top_labels: the classifier's best labels (over the readings) whose nearest phrase is
             tried in each slot as well.
@@ -282,7 +284,8 @@ class SlotRescorer:
             (:meth:`language.stt.Acoustics.token_logprobs`).
         opened_only: try only slots right after a determiner-like word (``Slot.opened``):
             "Herobot" at the start of "Herobot, drive to ..." is a misheard greeting.
-        keep_known: never replace a slot that is (or holds) an object phrase already.
+        keep_known: never replace a slot that is (or holds) an object phrase already (off:
+            on the development commands it lost the few beam errors among known phrases).
         keep_things: never replace a slot that holds a word of a thing or room the robot knows
             is no COCO object (:data:`language.vocabulary.OTHER_THINGS`, ``PLACES``): "towel"
             was heard, not a misheard "table".
