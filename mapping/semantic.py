@@ -241,6 +241,7 @@ class SemanticMap:
         self,
         label: str,
         path_length_m: Callable[[tuple[float, float]], float | None] | None = None,
+        lower_bound_m: Callable[[tuple[float, float]], float] | None = None,
         **candidate_filters: Any,
     ) -> ObjectEntry | None:
         """The entry to go to for ``label``, or None if D has none.
@@ -248,13 +249,18 @@ class SemanticMap:
         Of :meth:`candidates` (``candidate_filters`` are its keyword arguments): without
         ``path_length_m`` the entry of highest confidence; with it (a callable giving the path
         length from the robot to an (x, y) point, or None if unreachable), the nearest
-        reachable entry; None if none is reachable.
+        reachable entry; None if none is reachable. ``lower_bound_m`` (never more than
+        ``path_length_m``, e.g. the straight distance) lets it plan nearest-first and skip
+        the entries that cannot beat the best path found: the same answer, fewer plans.
         """
         cands = self.candidates(label, **candidate_filters)
         if path_length_m is None:
             return cands[0] if cands else None
+        bounds = [lower_bound_m(e.xy) if lower_bound_m is not None else 0.0 for e in cands]
         best: tuple[float, ObjectEntry] | None = None
-        for e in cands:
+        for _, e in sorted(zip(bounds, cands, strict=True), key=lambda be: be[0]):
+            if best is not None and _ > best[0]:
+                break  # this and every later entry is farther than the best path found
             d = path_length_m(e.xy)
             if d is not None and math.isfinite(d) and (best is None or d < best[0]):
                 best = (d, e)

@@ -257,6 +257,12 @@ class Navigator:
                                    tolerance_m=self.params.approach_radius_m)
         return result.length_m if result.ok else None
 
+    def path_length_bound_m(self, target_xy: tuple[float, float]) -> float:
+        """A lower bound of :meth:`path_length_m`: the straight distance to the nearest pose its
+        goal selection may pick (within ``approach_radius_m`` of the point)."""
+        pose = self.pose()
+        return max(0.0, math.hypot(target_xy[0] - pose.x_m, target_xy[1] - pose.y_m) - self.params.approach_radius_m)
+
     def warm_up(self) -> None:
         """Plan once around the robot and cast a few rays, so that the first goal does not pay
         for loading the compiled kernels (0.3-0.8 s each on first use, 2 s on a fresh install,

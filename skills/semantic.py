@@ -117,7 +117,9 @@ class LookUpObject(Skill):
             cands = table.candidates(label, **filters)
             entry = cands[0] if cands else None  # the most confident
             if entry is not None and self.params.nearest and len(cands) > 1:
-                entry = table.query(label, path_length_m=services.get("navigator").path_length_m, **filters) or entry
+                navigator = services.get("navigator")
+                entry = table.query(label, path_length_m=navigator.path_length_m,
+                                    lower_bound_m=navigator.path_length_bound_m, **filters) or entry
         self.write("object_found", entry is not None)
         if entry is None:
             self.write("object_xy", None)

@@ -87,6 +87,32 @@ def test_query_best_confidence_or_nearest_reachable() -> None:
     assert d.query("toilet") is None
 
 
+def test_nearest_query_with_a_lower_bound_plans_fewer_paths_for_the_same_answer() -> None:
+    d = SemanticMap()
+    xs = [1.0, 3.0, 6.0, 9.0, 12.0]
+    for k in range(4):
+        d.update([obs("chair", x, 0.0) for x in xs], k)
+    robot = np.array([0.0, 0.0])
+    detour = {3.0: 2.0}  # the entry at x = 1 lies behind a wall: its path is 2 m longer than it looks
+
+    def path(xy: tuple[float, float]) -> float:
+        calls.append(xy[0])
+        return float(np.hypot(*(np.array(xy) - robot))) + (8.0 if abs(xy[0] - 1.0) < 0.1 else 0.0) \
+            + detour.get(round(xy[0]), 0.0)
+
+    def straight(xy: tuple[float, float]) -> float:
+        return float(np.hypot(*(np.array(xy) - robot)))
+
+    calls: list[float] = []
+    exhaustive = d.query("chair", path_length_m=path)
+    assert len(calls) == len(xs)
+    calls = []
+    pruned = d.query("chair", path_length_m=path, lower_bound_m=straight)
+    assert pruned.id == exhaustive.id and pruned.xy[0] == pytest.approx(3.0, abs=0.1)
+    # x = 1 (9 m, behind the wall) and x = 3 (5 m) are planned; 6, 9 and 12 are at least 6 m away
+    assert sorted(round(c) for c in calls) == [1, 3]
+
+
 def _camera_looking_along_x() -> np.ndarray:
     # camera at (0, 0, 0.5) in map looking along +x: optical z -> map x, x -> -y, y -> -z
     T = np.eye(4)
