@@ -83,6 +83,9 @@ class LookUpObject(Skill):
         reject_current: bool = Field(False, description="reject object_xy first, then look up the next candidate")
         reject_radius_m: float = Field(1.0, gt=0.0, le=10.0,
                                        description="an entry this close to a rejected position is skipped")
+        max_tried: int | None = Field(None, ge=1, le=100,
+                                      description="with reject_current: once this many candidates were rejected, "
+                                                  "look up no other (the mission's `candidates`)")
 
     params: Params
     READS = {"target_label": str}
@@ -110,6 +113,11 @@ class LookUpObject(Skill):
                 rejected.append([float(current[0]), float(current[1])])
             self.write("rejected_xy", rejected)
         entry = None
+        if self.params.max_tried is not None and len(rejected) >= self.params.max_tried:
+            self.write("object_found", False)
+            self.write("object_xy", None)
+            self.feedback_message = f"tried {len(rejected)} '{label}' entries of the semantic map; no more"
+            return Status.FAILURE
         if label:
             table = services.get("semantic_map")
             filters = {"min_relative_observations": self.params.min_relative_observations,
@@ -177,7 +185,9 @@ class VerifyObject(_FrameSkill):
     contradicts it) and the skill fails, so that the mission can try the next one. When D
     lost the entry on the way (re-detection contradicted it) it fails at once. When the
     entry was never in view from here (a tv above the camera's field of view when the robot
-    stands close), nothing contradicts D: SUCCESS.
+    stands close), nothing contradicts D: SUCCESS. When the robot itself stands on the
+    entry's position (within its footprint radius) the object cannot be there: FAILURE, and
+    D forgets the entry.
     """
 
     type_name = "verify_object"
@@ -211,6 +221,12 @@ class VerifyObject(_FrameSkill):
             return Status.FAILURE
         navigator = services.get("navigator")
         navigator.poll()  # standing still: odometry, camera, localization, costmap
+        pose = navigator.pose()
+        if self.frames == 0 and math.dist((pose.x_m, pose.y_m), entry.xy) < services.robot.footprint_radius_m:
+            # the robot stands where D has the object: nothing is there (an object, or what holds
+            # it up, would be in the way); the camera could not see a point under the robot anyway
+            self.feedback_message = f"I am standing where D has the {label}: it is not there"
+            return self._reject(table, entry, label, services.clock.now_ns(), "the robot stands on its position")
         frame = self.next_frame()
         if frame is None:
             return Status.RUNNING
@@ -235,8 +251,12 @@ class VerifyObject(_FrameSkill):
             self.feedback_message = f"the {label} is not in view from here; nothing contradicts D"
             return Status.SUCCESS
         self.feedback_message = f"no {label} at ({xy[0]:.2f}, {xy[1]:.2f}) in {self.frames} frames"
+        return self._reject(table, entry, label, frame.stamp_ns,
+                            f"not detected in {self.frames} frames that had it in view")
+
+    def _reject(self, table: Any, entry: Any, label: str, stamp_ns: int, reason: str) -> Status:
         if self.params.forget and any(e.id == entry.id for e in table.entries(label, include_tentative=True)):
-            table.remove(entry.id, frame.stamp_ns, reason=f"not detected in {self.frames} frames that had it in view")
+            table.remove(entry.id, stamp_ns, reason=reason)
             self.feedback_message += f"; forgot entry #{entry.id}"
         logger.info("verify: %s", self.feedback_message)
         return Status.FAILURE

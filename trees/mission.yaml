@@ -102,25 +102,24 @@ root:
                     name: try another one
                     memory: true
                     children:
-                      - {type: look_up_object, name: next candidate, params: {reject_current: true}}
+                      - {type: look_up_object, name: next candidate, params: {reject_current: true, max_tried: "${candidates}"}}
                       - {type: announce, name: say trying another,
                          params: {text: "That was not it. I know another {label}, please follow me."}}
                       - {type: failure, name: go to the next one}
-        - type: selector
+        - type: sequence
           name: say why
           memory: true
           children:
-            - type: sequence
-              name: none of them was it
+            - type: selector
+              name: the reason
               memory: true
               children:
-                - {type: check_blackboard, name: navigation did not fail, params: {key: nav_failure, op: falsy}}
-                - {type: announce, name: say none found, params: {text: "Sorry, I could not find the {label}.", wait: true}}
-                - {type: failure, name: object not confirmed}
-            - type: sequence
-              name: could not get there
-              memory: true
-              children:
+                - type: sequence
+                  name: none of them was it
+                  memory: true
+                  children:
+                    - {type: check_blackboard, name: navigation did not fail, params: {key: nav_failure, op: falsy}}
+                    - {type: announce, name: say none found, params: {text: "Sorry, I could not find the {label}.", wait: true}}
                 - {type: announce, name: say failed, params: {text: "Sorry, I could not get to the {label}.", wait: true}}
-                - {type: failure, name: navigation failed}
+            - {type: failure, name: gave up}
     - {type: announce, name: say arrived, params: {text: "Here is the {label}.", wait: true}}

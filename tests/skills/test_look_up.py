@@ -89,3 +89,14 @@ def test_the_next_candidate_skips_the_rejected_ones_and_fails_when_none_is_left(
     assert py_trees.blackboard.Blackboard.get("/object_xy") is None
     assert py_trees.blackboard.Blackboard.get("/object_found") is False
     assert np.allclose(py_trees.blackboard.Blackboard.get("/rejected_xy"), [[0.5, 2.0], [4.7, 0.5]])
+
+
+def test_the_next_candidate_stops_after_max_tried_rejections():
+    services = _services([(4.7, 0.5, 6), (0.5, 2.0, 6), (2.0, 3.5, 6)])
+    assert _run(services).status == Status.SUCCESS
+    py_trees.blackboard.Blackboard.set("/rejected_xy", [])
+    assert _run(services, reject_current=True, max_tried=2).status == Status.SUCCESS  # 1 rejected: one more
+    stop = _run(services, reject_current=True, max_tried=2)  # 2 rejected although D has a third
+    assert stop.status == Status.FAILURE and "tried 2 'potted plant' entries" in stop.feedback_message
+    assert py_trees.blackboard.Blackboard.get("/object_found") is False
+    assert py_trees.blackboard.Blackboard.get("/object_xy") is None
