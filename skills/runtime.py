@@ -70,10 +70,12 @@ STT_ALTERNATIVES = 5
 #: library's default is 0.8): 0.6 gave the better D on the built-in apartment's tour replay
 #: (precision / recall 0.48 / 0.41 against 0.45 / 0.19 at 0.8; docs/perception.md)
 FUSION_TAU = 0.6
-#: detector masks that no PointNet region matches are located on their depth surface
-#: (``PerceptionParams.depth_fallback``): on the built-in apartment's tour replay D's recall went
-#: 0.37 -> 0.85 and precision 0.53 -> 0.24, and its 20 missions 20 % -> 35 % SR (docs/perception.md)
-FUSION_FALLBACK = "unmatched"
+#: which detector masks the robot locates on their depth surface when no PointNet region matches
+#: them (``PerceptionParams.depth_fallback``). "unmatched" raises D's recall (apartment tour 26 -> 78 %,
+#: small house 63 -> 84 %) at a third of the precision, and the missions' wrong destinations double
+#: (docs/perception.md, "Locating unmatched masks on their depth surface"): off, so that the robot
+#: says it did not find an object rather than leading the person to the wrong one
+FUSION_FALLBACK = "off"
 SIM_CAMERA_HZ = 3.0
 """Frame rate of the simulated D435i in missions (each frame is ray-cast on the CPU)."""
 
