@@ -258,8 +258,8 @@ class SemanticMap:
             return cands[0] if cands else None
         bounds = [lower_bound_m(e.xy) if lower_bound_m is not None else 0.0 for e in cands]
         best: tuple[float, ObjectEntry] | None = None
-        for _, e in sorted(zip(bounds, cands, strict=True), key=lambda be: be[0]):
-            if best is not None and _ > best[0]:
+        for bound, e in sorted(zip(bounds, cands, strict=True), key=lambda be: be[0]):
+            if best is not None and bound > best[0]:
                 break  # this and every later entry is farther than the best path found
             d = path_length_m(e.xy)
             if d is not None and math.isfinite(d) and (best is None or d < best[0]):
