@@ -26,7 +26,7 @@ from robot.interface import CameraIntrinsics
 from semnav.errors import InputError
 
 __all__ = ["Match", "mask_iou", "iou_matrix", "match_masks", "join_regions", "robust_centroid", "visible_width_m",
-           "fuse", "FallbackMode", "FALLBACK_MODES"]
+           "fuse", "FallbackMode", "FALLBACK_MODES", "fallback_mode"]
 
 DEFAULT_TAU = 0.8
 
@@ -174,6 +174,14 @@ FallbackMode = Literal["off", "no-region", "unmatched"]
 FALLBACK_MODES: tuple[str, ...] = ("off", "no-region", "unmatched")
 
 
+def fallback_mode(value: FallbackMode | bool) -> FallbackMode:
+    """``depth_fallback`` as a mode: the old booleans mean ``"no-region"`` (True) and ``"off"``."""
+    mode = ("no-region" if value else "off") if isinstance(value, bool) else value
+    if mode not in FALLBACK_MODES:
+        raise InputError(f"depth_fallback must be one of {', '.join(FALLBACK_MODES)}, got {value!r}")
+    return mode
+
+
 def fuse(
     detections: list[Detection],
     regions: list[Region],
@@ -201,10 +209,7 @@ def fuse(
             overlaps (PointNet labelled the surface background), ``"unmatched"`` every mask
             that no region matched, ``"off"`` (``False``) none, as in the paper.
     """
-    mode = {True: "no-region", False: "off"}.get(depth_fallback, depth_fallback) \
-        if isinstance(depth_fallback, bool) else depth_fallback
-    if mode not in FALLBACK_MODES:
-        raise InputError(f"depth_fallback must be one of {', '.join(FALLBACK_MODES)}, got {depth_fallback!r}")
+    mode = fallback_mode(depth_fallback)
     if join_inside is not None and not 0.0 < join_inside <= 1.0:
         raise InputError(f"join_inside must lie in (0, 1] or be None, got {join_inside}")
     depth = np.asarray(depth_m)

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from perception.detector import Detector
-from perception.fusion import FallbackMode, fuse
+from perception.fusion import FallbackMode, fallback_mode, fuse
 from perception.geometry import T_map_camera, camera_to_map
 from perception.pointnet import PointNetSegmenter
 from perception.types import Detection, Observation, Region
@@ -67,7 +67,7 @@ class PerceptionParams(BaseModel):
     @field_validator("depth_fallback", mode="before")
     @classmethod
     def _fallback_from_bool(cls, v: Any) -> Any:
-        return {True: "no-region", False: "off"}.get(v, v) if isinstance(v, bool) else v
+        return fallback_mode(v) if isinstance(v, bool) else v  # other values: the Literal checks them
     centre_offset: bool = Field(
         True,
         description="move the visible-surface centroid back along the view ray by "

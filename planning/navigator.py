@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from mapping import raycast
 from mapping.grid import OccupancyGrid
 from mapping.localization import LocalizationParams, ParticleFilter
 from planning.astar import GlobalPlanner, PlannerParams, PlanResult, PlanStatus
@@ -267,9 +268,7 @@ class Navigator:
         """Plan once around the robot and cast a few rays, so that the first goal does not pay
         for loading the compiled kernels (0.3-0.8 s each on first use, 2 s on a fresh install,
         inside the response time)."""
-        from mapping.raycast import warm_up as warm_up_rays
-
-        warm_up_rays()  # the costmap's and the localizer's ray casts, run on the first camera frame
+        raycast.warm_up()  # the costmap's and the localizer's ray casts, run on the first camera frame
         pose = self.pose()
         self.planner.plan(self.costmap, pose, target_xy=(pose.x_m + 1.0, pose.y_m),
                           tolerance_m=self.params.approach_radius_m)

@@ -163,14 +163,7 @@ class SimRobot:
         if frame is None:
             return None
         rendered = self.ground_truth._render_frame(frame.pose)
-        cam = self.config.camera
-        rng = np.random.default_rng([self._camera_seed, frame.index])
-        depth = apply_depth_noise(rendered.depth_m, rendered.cos_incidence, cam, rng)
-        if cam.color_noise > 0:  # sensor noise, one draw per pixel (luminance)
-            color = np.empty_like(rendered.color)
-            grain_kernel()(rendered.color, np.uint64(rng.integers(2**63)), np.float32(cam.color_noise), color)
-        else:
-            color = rendered.color.copy()
+        color, depth = self._sensor_noise(rendered, np.random.default_rng([self._camera_seed, frame.index]))
         self.ground_truth._last_frame = (frame.stamp_ns, rendered)
         return RGBDFrame(frame.stamp_ns, color, depth, self._intrinsics, self._T_base_camera.copy())
 
@@ -185,12 +178,18 @@ class SimRobot:
         (their own random draws, thrown away: frames are unchanged), since compiling them on
         a fresh install took 4 s of the first frame read.
         """
-        rendered = self._render(self._pose)
+        self._sensor_noise(self._render(self._pose), np.random.default_rng(0))
+
+    def _sensor_noise(self, rendered: RenderResult, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """The D435i's colour and depth of an exact render: depth noise, then colour grain
+        (one draw per pixel, luminance), both drawn from ``rng``."""
         cam = self.config.camera
-        scratch = np.random.default_rng(0)
-        apply_depth_noise(rendered.depth_m, rendered.cos_incidence, cam, scratch)
-        if cam.color_noise > 0:
-            grain_kernel()(rendered.color, np.uint64(1), np.float32(cam.color_noise), np.empty_like(rendered.color))
+        depth = apply_depth_noise(rendered.depth_m, rendered.cos_incidence, cam, rng)
+        if cam.color_noise <= 0:
+            return rendered.color.copy(), depth
+        color = np.empty_like(rendered.color)
+        grain_kernel()(rendered.color, np.uint64(rng.integers(2**63)), np.float32(cam.color_noise), color)
+        return color, depth
 
     def faults(self) -> list[Fault]:
         out, self._faults = self._faults, []
