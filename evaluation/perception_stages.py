@@ -341,6 +341,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--depth-fallback", choices=("on", "off", "unmatched"), default=None,
                     help="PerceptionParams.depth_fallback: on = no-region (default: the robot's, "
                          "skills.runtime.FUSION_FALLBACK)")
+    ap.add_argument("--fallback-min-confidence", type=float, default=None,
+                    help="PerceptionParams.fallback_min_confidence: the lowest detector score located on its "
+                         "depth surface (default: the robot's, skills.runtime.FUSION_FALLBACK_MIN_CONFIDENCE)")
     ap.add_argument("--save-map", default=None,
                     help="also write the replayed D there (an objects.json that semnav run/eval can use)")
     args = ap.parse_args(argv)
@@ -352,10 +355,12 @@ def main(argv: list[str] | None = None) -> int:
         with Progress(TextColumn("replaying tour frames"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                       console=console) as bar:
             task = bar.add_task("frames", total=None)
-            from skills.runtime import FUSION_FALLBACK, FUSION_TAU
+            from skills.runtime import FUSION_FALLBACK, FUSION_FALLBACK_MIN_CONFIDENCE, FUSION_TAU
 
             over: dict[str, Any] = {"tau": FUSION_TAU if args.tau is None else args.tau,
-                                    "depth_fallback": FUSION_FALLBACK}
+                                    "depth_fallback": FUSION_FALLBACK,
+                                    "fallback_min_confidence": FUSION_FALLBACK_MIN_CONFIDENCE
+                                    if args.fallback_min_confidence is None else args.fallback_min_confidence}
             if args.depth_fallback is not None:
                 over["depth_fallback"] = {"on": "no-region"}.get(args.depth_fallback, args.depth_fallback)
             pp = PerceptionParams(**over)

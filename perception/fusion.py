@@ -191,6 +191,7 @@ def fuse(
     min_points: int = 20,
     join_inside: float | None = 0.8,
     depth_fallback: FallbackMode | bool = "off",
+    fallback_min_confidence: float = 0.0,
 ) -> list[Match]:
     """Paper Alg. 1 lines 6-17: match masks with depth regions and locate each matched object.
 
@@ -208,6 +209,8 @@ def fuse(
             PointNet's regions fail them: ``"no-region"`` (``True``) those that no region
             overlaps (PointNet labelled the surface background), ``"unmatched"`` every mask
             that no region matched, ``"off"`` (``False``) none, as in the paper.
+        fallback_min_confidence: only detections scored at least this are compared with their
+            depth surface (the regions' matches are not gated).
     """
     mode = fallback_mode(depth_fallback)
     if join_inside is not None and not 0.0 < join_inside <= 1.0:
@@ -227,6 +230,8 @@ def fuse(
         matched = {i for i, *_ in pairs}
         for i, d in enumerate(detections):
             if i in matched or (mode == "no-region" and ious.shape[1] and ious[i].max() > 0.0):
+                continue
+            if d.confidence < fallback_min_confidence:
                 continue
             region = depth_region_of_mask(d.mask, depth)
             iou = mask_iou(d.mask, region)

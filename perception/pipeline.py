@@ -64,6 +64,14 @@ class PerceptionParams(BaseModel):
         "'off' (perception.fusion.fuse; true/false mean 'no-region'/'off')",
     )
 
+    fallback_min_confidence: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="with depth_fallback, only detections scored at least this are located on their depth "
+        "surface (the robot's runtime: skills.runtime.FUSION_FALLBACK_MIN_CONFIDENCE)",
+    )
+
     @field_validator("depth_fallback", mode="before")
     @classmethod
     def _fallback_from_bool(cls, v: Any) -> Any:
@@ -221,7 +229,8 @@ class Perception:
         dets = [d for d in dets if d.confidence >= self.params.conf_thr]
         regions = self.pointnet.segment(color, depth, K, frame.T_base_camera) if dets else []
         matches = fuse(dets, regions, depth, K, self.params.tau, self.params.min_points,
-                       depth_fallback=self.params.depth_fallback)
+                       depth_fallback=self.params.depth_fallback,
+                       fallback_min_confidence=self.params.fallback_min_confidence)
         obs = []
         H, W = frame.depth_m.shape
         for m in matches:

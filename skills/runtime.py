@@ -76,6 +76,9 @@ FUSION_TAU = 0.6
 #: (docs/perception.md, "Locating unmatched masks on their depth surface"): off, so that the robot
 #: says it did not find an object rather than leading the person to the wrong one
 FUSION_FALLBACK = "off"
+#: with FUSION_FALLBACK, the lowest detector score whose mask is located on its depth surface
+#: (``PerceptionParams.fallback_min_confidence``; the regions' matches are not gated)
+FUSION_FALLBACK_MIN_CONFIDENCE = 0.0
 SIM_CAMERA_HZ = 3.0
 """Frame rate of the simulated D435i in missions (each frame is ray-cast on the CPU)."""
 
@@ -266,7 +269,8 @@ def register_factories(services: Any, maps: MapFiles, *, touring: bool, model_ca
         from perception.pipeline import Perception, PerceptionParams
 
         return _cached(cache, "perception", lambda: Perception.load_default(
-            PerceptionParams(tau=FUSION_TAU, depth_fallback=FUSION_FALLBACK)))
+            PerceptionParams(tau=FUSION_TAU, depth_fallback=FUSION_FALLBACK,
+                             fallback_min_confidence=FUSION_FALLBACK_MIN_CONFIDENCE)))
 
     def semantic_map(s: Any) -> Any:
         from mapping.semantic import SemanticMap

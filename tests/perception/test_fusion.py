@@ -151,6 +151,12 @@ def test_a_mask_without_any_region_matches_the_depth_surface_it_lies_on() -> Non
     whole = Region(rect(10, 30, 20, 40), 20, 0.9)
     (r,) = fuse([d], [whole], depth, K, tau=0.6, depth_fallback="unmatched")
     assert not r.depth_only and r.region_index == 0
+    # a confidence gate on the depth-surface matches only (the detection scores 0.9)
+    assert fuse([d], [reg], depth, K, tau=0.6, depth_fallback="unmatched", fallback_min_confidence=0.95) == []
+    (g,) = fuse([d], [reg], depth, K, tau=0.6, depth_fallback="unmatched", fallback_min_confidence=0.9)
+    assert g.depth_only
+    (r2,) = fuse([d], [whole], depth, K, tau=0.6, depth_fallback="unmatched", fallback_min_confidence=0.95)
+    assert not r2.depth_only and r2.region_index == 0
     with pytest.raises(InputError, match="depth_fallback"):
         fuse([d], [], depth, K, depth_fallback="always")
     # on a flat wall with no depth edge the region stops between the two seeds: about the mask

@@ -68,6 +68,8 @@ def test_mismatched_images_are_rejected(perception: Perception, scene) -> None: 
         perception.process(bad)
     with pytest.raises(ValidationError, match="tau"):
         PerceptionParams(tau=1.5)
+    with pytest.raises(ValidationError, match="fallback_min_confidence"):
+        PerceptionParams(fallback_min_confidence=1.5)
 
 
 def test_the_detector_can_be_replaced_through_the_environment(monkeypatch, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
