@@ -35,6 +35,14 @@ def _common(p: argparse.ArgumentParser, minutes: float) -> None:
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument(
+        "--renders",
+        type=int,
+        choices=(1, 2),
+        default=1,
+        help="version of the rendered rooms: 1 (default) what the shipped weights were trained on; 2 hangs the "
+        "AWS clock and pictures on walls facing the room and adds the pictures as distractors (docs/perception.md)",
+    )
+    p.add_argument(
         "--data-seeds",
         type=int,
         nargs="+",
@@ -66,14 +74,17 @@ def _frames(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
     paths = []
     for seed in args.data_seeds or [args.seed]:
-        path = args.cache / f"frames_sim_s{seed}_n{args.frames}.npz"
+        version = "" if args.renders == 1 else f"_v{args.renders}"
+        path = args.cache / f"frames_sim{version}_s{seed}_n{args.frames}.npz"
         if not path.is_file():
             worlds = args.worlds
             if worlds is None:
                 print("no --worlds folder: the rooms get procedural objects only, no Gazebo meshes")
             with Progress() as bar:
-                task = bar.add_task(f"rendering {args.frames} randomized frames (seed {seed})", total=args.frames)
-                generate_cache(path, args.frames, seed, worlds, progress=lambda n, t=task: bar.update(t, completed=n))
+                task = bar.add_task(f"rendering {args.frames} randomized frames (seed {seed}, version {args.renders})",
+                                    total=args.frames)
+                generate_cache(path, args.frames, seed, worlds, progress=lambda n, t=task: bar.update(t, completed=n),
+                               version=args.renders)
         paths.append(path)
     return load_cache(paths)
 

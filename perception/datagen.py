@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,6 +32,9 @@ from semnav.errors import MissingDependencyError, ModelError
 __all__ = [
     "AWS_COCO_MODELS",
     "AWS_DISTRACTORS",
+    "AWS_DISTRACTORS_V2",
+    "AWS_WALL_MODELS",
+    "RENDER_VERSIONS",
     "SceneMesh",
     "ObjectTemplate",
     "Frame",
@@ -98,6 +101,37 @@ AWS_DISTRACTORS: tuple[str, ...] = (
     "residential_Rangehood_01",
     "residential_CookingBench_01",
 )
+
+# Version 2 of the renders (``generate_cache(version=2)``, ``semnav train detector --renders 2``):
+# more distractors of the same worlds, pictures and boards that hang where a tv would be ...
+AWS_DISTRACTORS_V2: tuple[str, ...] = (
+    "residential_AirconditionerB_01",
+    "residential_PortraitA_01",
+    "residential_PortraitB_01",
+    "residential_PortraitC_01",
+    "residential_PortraitD_01",
+    "residential_PortraitE_01",
+    "residential_DeskPortraitA_01",
+    "residential_DeskPortraitB_01",
+    "residential_DeskPortraitC_01",
+    "residential_DeskPortraitD_01",
+    "residential_Board_01",
+)
+# ... and the models hung on a wall, with the turn about z (degrees) that brings their picture
+# to +x, the side random_room turns into the room. Each is modelled thin along y, some facing
+# -y, some +y (found by rendering both sides: the picture is the textured one). Version 1, what
+# the shipped weights were trained on, hangs only the clock, and edge-on (0.44 m out of the wall).
+AWS_WALL_MODELS: dict[str, float] = {
+    "retail_Horologe_01": 90.0,
+    "residential_PortraitA_01": -90.0,
+    "residential_PortraitB_01": 90.0,
+    "residential_PortraitC_01": 90.0,
+    "residential_PortraitD_01": 90.0,
+    "residential_PortraitE_01": 90.0,
+    "residential_Board_01": 90.0,
+}
+#: versions of the training renders (1: the shipped weights'; 2: the wall models fixed)
+RENDER_VERSIONS: tuple[int, ...] = (1, 2)
 
 NO_CLASS = -1
 
@@ -388,13 +422,19 @@ def procedural_templates(rng: np.random.Generator) -> list[ObjectTemplate]:
     return out
 
 
-def load_aws_templates(worlds_dir: Path) -> list[ObjectTemplate]:
+def load_aws_templates(worlds_dir: Path, names: Iterable[str] | None = None, version: int = 1
+                       ) -> list[ObjectTemplate]:
     """COCO-class and distractor models of the AWS worlds, loaded from their COLLADA meshes.
 
     Reads ``<world>/models/aws_robomaker_<name>/meshes/*visual*.DAE`` (or the single
     ``.DAE``), converts centimetres to metres and keeps textures (found beside the mesh in
-    ``../materials/textures``). Used only to make training data.
+    ``../materials/textures``). ``names`` picks some of the version's models (default: all).
+    ``version`` 2 adds :data:`AWS_DISTRACTORS_V2` and hangs the :data:`AWS_WALL_MODELS` on
+    walls facing the room; 1 is what the shipped weights were trained on. Used only to make
+    training data.
     """
+    if version not in RENDER_VERSIONS:
+        raise ValueError(f"render version must be one of {RENDER_VERSIONS}, got {version}")
     try:
         import trimesh
     except ImportError as e:  # pragma: no cover
@@ -402,8 +442,13 @@ def load_aws_templates(worlds_dir: Path) -> list[ObjectTemplate]:
     from PIL import Image
 
     out: list[ObjectTemplate] = []
-    names = list(AWS_COCO_MODELS) + list(AWS_DISTRACTORS)
-    for name in names:
+    known = list(AWS_COCO_MODELS) + list(AWS_DISTRACTORS) + (list(AWS_DISTRACTORS_V2) if version >= 2 else [])
+    if names is not None:
+        wanted = set(names)
+        if unknown := wanted - set(known):
+            raise ValueError(f"not AWS models of the version-{version} training library: {sorted(unknown)}")
+        known = [n for n in known if n in wanted]
+    for name in known:
         folder = next(
             (
                 w / "models" / f"aws_robomaker_{name}"
@@ -464,9 +509,21 @@ def load_aws_templates(worlds_dir: Path) -> list[ObjectTemplate]:
         for p in parts:
             p.vertices = p.vertices * unit - centre
         label = AWS_COCO_MODELS.get(name)
+        size = hi - lo
+        on_wall = label == "clock"
+        if version >= 2:
+            on_wall = name in AWS_WALL_MODELS
+            if on_wall:
+                turn = math.radians(AWS_WALL_MODELS[name])
+                R = np.array([[math.cos(turn), -math.sin(turn), 0.0], [math.sin(turn), math.cos(turn), 0.0],
+                              [0.0, 0.0, 1.0]])
+                for p in parts:
+                    p.vertices = p.vertices @ R.T
+                v = np.vstack([p.vertices for p in parts])
+                size = v.max(0) - v.min(0)
         cls = COCO_INDEX[label] if label else NO_CLASS
-        small = bool((hi - lo).max() < 0.5)
-        out.append(ObjectTemplate(name, cls, parts, hi - lo, on_wall=(label == "clock"), small=small, source="aws"))
+        small = bool(size.max() < 0.5)
+        out.append(ObjectTemplate(name, cls, parts, size, on_wall=on_wall, small=small, source="aws"))
     return out
 
 
@@ -858,10 +915,11 @@ def generate_cache(
     width: int = 320,
     height: int = 240,
     progress: object | None = None,
+    version: int = 1,
 ) -> Path:
-    """Render ``n_frames`` and save them as one compressed ``.npz`` file at ``path``."""
+    """Render ``n_frames`` (render ``version``, see :func:`load_aws_templates`) into one ``.npz`` at ``path``."""
     rng = np.random.default_rng(seed)
-    lib = load_aws_templates(worlds_dir) if worlds_dir is not None else []
+    lib = load_aws_templates(worlds_dir, version=version) if worlds_dir is not None else []
     lib = lib or procedural_templates(np.random.default_rng(seed + 1))
     frames = []
     for f in generate(n_frames, rng, lib, width, height):

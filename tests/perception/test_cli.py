@@ -21,3 +21,17 @@ def test_bad_arguments_exit_2_with_a_message(path: tuple[str, ...], capsys: pyte
     assert "--minutes must lie in (0, 600]" in capsys.readouterr().out
     assert cmd.run(parser.parse_args(["--worlds", "/no/such/folder"])) == EXIT_INVALID
     assert "--worlds /no/such/folder is not a folder" in capsys.readouterr().out
+
+
+def test_render_version_2_frames_are_cached_under_their_own_name(shared_dir, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from perception.cli import _frames
+
+    cmd = next(c for c in COMMANDS if c.path == ("train", "detector"))
+    parser = argparse.ArgumentParser()
+    cmd.configure(parser)
+    args = parser.parse_args(["--worlds", str(shared_dir / "worlds"), "--frames", "2", "--seed", "7",
+                              "--renders", "2", "--cache", str(tmp_path)])
+    cache = _frames(args)
+    assert (tmp_path / "frames_sim_v2_s7_n2.npz").is_file()
+    assert not (tmp_path / "frames_sim_s7_n2.npz").exists()  # version 1's name stays version 1's
+    assert cache["color"].shape == (2, 240, 320, 3)

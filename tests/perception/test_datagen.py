@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from perception.datagen import _box, d435i_intrinsics, generate, procedural_templates, render, sim_shape_templates
 from perception.pointnet import BACKGROUND, BOUNDARY, OBJECT
@@ -71,3 +72,44 @@ def test_zoom_augmentation_keeps_boxes_on_their_masks() -> None:
     for b, m in zip(boxes, ms, strict=True):
         ys, xs = np.nonzero(m)
         assert (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1) == tuple(b)
+
+
+def _spread_from(t, side: float) -> float:  # type: ignore[no-untyped-def]
+    """Colour spread of a template's pixels seen from 1.2 m along +x (side 1) or -x (side -1)."""
+    meshes = [p.moved(np.eye(4), 1, t.class_id, True) for p in t.parts]
+    v = np.vstack([m.vertices for m in meshes])
+    centre = (v.min(0) + v.max(0)) / 2
+    fwd = np.array([-side, 0.0, 0.0])
+    left = np.cross([0.0, 0.0, 1.0], fwd)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = -left, np.cross(fwd, -left), fwd, centre - 1.2 * fwd
+    color, _, instance, _ = render(meshes, d435i_intrinsics(), T)
+    return float(color[instance == 1].astype(float).std(axis=0).mean())
+
+
+def test_render_version_2_hangs_wall_models_flat_facing_the_room(shared_dir) -> None:  # type: ignore[no-untyped-def]
+    from perception.datagen import AWS_WALL_MODELS, load_aws_templates, random_room
+
+    names = ["retail_Horologe_01", "residential_PortraitA_01", "residential_TV_01"]
+    v2 = {t.name: t for t in load_aws_templates(shared_dir / "worlds", names, version=2)}
+    v1 = {t.name: t for t in load_aws_templates(shared_dir / "worlds", names[::2])}
+    assert set(v2) == set(names) and set(v1) == {"retail_Horologe_01", "residential_TV_01"}
+    # version 1 (the shipped weights' renders) is unchanged: the clock edge-on, out of the wall
+    assert v1["retail_Horologe_01"].on_wall and v1["retail_Horologe_01"].size_m[0] > 0.4
+    for name in ("retail_Horologe_01", "residential_PortraitA_01"):
+        t = v2[name]
+        assert name in AWS_WALL_MODELS and t.on_wall
+        assert t.size_m[0] < 0.05 < t.size_m[1]  # thin along x, which random_room puts out of the wall
+        meshes, _, room, _ = random_room(np.random.default_rng(4), [t], n_objects=(1, 1))
+        v = np.vstack([m.vertices for m in meshes if m.instance_id == 1])
+        lo, hi = v.min(0), v.max(0)
+        assert min(lo[0], room[0] - hi[0], lo[1], room[1] - hi[1]) < 0.02, f"{name} is not against a wall"
+        assert min(hi[:2] - lo[:2]) < 0.05 and lo[2] >= 1.0 - 1e-9, f"{name} sticks out of the wall"
+        # the picture (the textured side) faces +x, the room
+        front, back = _spread_from(t, 1.0), _spread_from(t, -1.0)
+        assert front > 2 * back, f"{name}: the side facing the room is its back ({front:.1f}, {back:.1f})"
+    assert not v2["residential_TV_01"].on_wall
+    with pytest.raises(ValueError, match="version-1 training library"):
+        load_aws_templates(shared_dir / "worlds", ["residential_PortraitA_01"])
+    with pytest.raises(ValueError, match="render version"):
+        load_aws_templates(shared_dir / "worlds", version=3)
