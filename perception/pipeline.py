@@ -63,7 +63,6 @@ class PerceptionParams(BaseModel):
         "fail them: 'no-region' (no region overlaps the mask), 'unmatched' (no region passes tau), "
         "'off' (perception.fusion.fuse; true/false mean 'no-region'/'off')",
     )
-
     fallback_min_confidence: float = Field(
         0.0,
         ge=0.0,
@@ -71,16 +70,16 @@ class PerceptionParams(BaseModel):
         description="with depth_fallback, only detections scored at least this are located on their depth "
         "surface (the robot's runtime: skills.runtime.FUSION_FALLBACK_MIN_CONFIDENCE)",
     )
-
-    @field_validator("depth_fallback", mode="before")
-    @classmethod
-    def _fallback_from_bool(cls, v: Any) -> Any:
-        return fallback_mode(v) if isinstance(v, bool) else v  # other values: the Literal checks them
     centre_offset: bool = Field(
         True,
         description="move the visible-surface centroid back along the view ray by "
         "half the typical depth of the class (estimates the object's centre)",
     )
+
+    @field_validator("depth_fallback", mode="before")
+    @classmethod
+    def _fallback_from_bool(cls, v: Any) -> Any:
+        return fallback_mode(v) if isinstance(v, bool) else v  # other values: the Literal checks them
 
 
 # Typical depth (m) of objects of a class seen from the front: how far the centre lies behind
