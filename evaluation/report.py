@@ -24,6 +24,7 @@ __all__ = [
     "Summary",
     "PAPER_ROWS",
     "summarize",
+    "breakdown_by_label",
     "write_trials_json",
     "read_trials_json",
     "write_table_md",
@@ -102,6 +103,7 @@ class Summary:
     semantic_map: str = "mapping tour"
     rt_first: MeanSD | None = None
     asked_again: int = 0
+    by_label: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def diagnostic(self) -> bool:
@@ -133,7 +135,25 @@ def summarize(trials: Sequence[TrialRecord], *, world: str, success_radius_m: fl
         semantic_map=_one_source(trials),
         rt_first=mean_sd(t.rt_first_s if t.rt_first_s is not None else t.rt_s for t in trials),
         asked_again=sum(1 for t in trials if t.rt_s is not None and t.requests > 1),
+        by_label=breakdown_by_label(trials),
     )
+
+
+def breakdown_by_label(trials: Sequence[TrialRecord]) -> dict[str, dict[str, Any]]:
+    """Per requested object, most requested first: trials, successes and failures by cause (none at zero).
+
+    The table the failure breakdown alone hides: which objects the robot never reaches.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for t in trials:
+        row = out.setdefault(t.target_label, {"trials": 0, "successes": 0, "failures": {}})
+        row["trials"] += 1
+        row["successes"] += bool(t.success)
+        if not t.success and t.failure is not None:
+            row["failures"][t.failure] = row["failures"].get(t.failure, 0) + 1
+    for row in out.values():
+        row["failures"] = dict(sorted(row["failures"].items(), key=lambda kv: (-kv[1], kv[0])))
+    return dict(sorted(out.items(), key=lambda kv: (-kv[1]["trials"], kv[0])))
 
 
 def _one_source(trials: Sequence[TrialRecord]) -> str:
@@ -201,6 +221,11 @@ def write_table_md(summary: Summary, path: str | Path, *, extra_lines: Sequence[
         "| --- | --- | --- |",
     ]
     lines += [f"| {c} | {k} | {100.0 * k / s.n if s.n else 0.0:.0f}% |" for c, k in s.failures.items()]
+    if s.by_label:
+        lines += ["", "## By requested object", "", "| object | trials | SR | failures |", "| --- | --- | --- | --- |"]
+        lines += [f"| {label} | {row['trials']} | {100.0 * row['successes'] / row['trials']:.0f}% | "
+                  f"{', '.join(f'{c} {k}' for c, k in row['failures'].items()) or '-'} |"
+                  for label, row in s.by_label.items()]
     lines += ["", *extra_lines]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -47,6 +47,21 @@ def test_table_has_paper_layout(tmp_path: Path) -> None:
     assert "| apartment (semnav, sim, 2 trials) | 0.15m (0.07m) | 50% | 0.45 | 0.50s (0.00s) |" in text
     assert "0.16m (0.08m) | 92% | 0.74" in text and "| stuck | 1 | 50% |" in text
     assert "first request" not in text  # nobody was asked again
+    assert "| tv | 2 | 50% | stuck 1 |" in text
+
+
+def test_the_table_breaks_the_trials_down_by_requested_object(tmp_path: Path) -> None:
+    chair = [_trial(k, False, cause) for k, cause in ((2, "not_in_map"), (3, "speech"), (4, "not_in_map"))]
+    for t in chair:
+        t.target_label = "chair"
+    trials = [_trial(0, True, None), *chair, _trial(1, True, None)]
+    summary = summarize(trials, world="apartment", success_radius_m=0.5)
+    assert list(summary.by_label) == ["chair", "tv"]  # most requested first
+    assert summary.by_label["chair"] == {"trials": 3, "successes": 0, "failures": {"not_in_map": 2, "speech": 1}}
+    assert summary.by_label["tv"] == {"trials": 2, "successes": 2, "failures": {}}
+    text = write_table_md(summary, tmp_path / "table.md").read_text()
+    assert "## By requested object" in text
+    assert "| chair | 3 | 0% | not_in_map 2, speech 1 |" in text and "| tv | 2 | 100% | - |" in text
 
 
 def test_table_gives_rt_from_the_first_request_when_asked_again(tmp_path: Path) -> None:
