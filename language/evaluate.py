@@ -20,7 +20,7 @@ from __future__ import annotations
 import re
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -263,15 +263,13 @@ def rescore_speech(
     Lets two heads be compared on identical recognitions (whisper runs once); with
     ``use_alternatives`` each case's n-best is read as :func:`evaluate_speech` does.
     """
-    import dataclasses
-
     cases = []
     for c in report.cases:
         if use_alternatives and len(c.alternatives) > 1:
             result = classifier.classify_alternatives(list(c.alternatives))
         else:
             result = classifier.classify(c.transcript)
-        cases.append(dataclasses.replace(c, predicted=result.label))
+        cases.append(replace(c, predicted=result.label))
     return _speech_report(cases)
 
 
@@ -283,13 +281,11 @@ def rescored_report(report: SpeechReport, index: int = 0, margin: float | None =
     would have given (:meth:`language.rescore.Rescored.label_at`; for a sweep made with a
     large margin and ``confident=1``); else the rescorer's own.
     """
-    import dataclasses
-
     cases = []
     for c in report.cases:
         r = c.rescored[index]
         label = r.result.label if margin is None else r.label_at(margin, 1.0 if confident is None else confident)
-        cases.append(dataclasses.replace(c, predicted=label))
+        cases.append(replace(c, predicted=label))
     return _speech_report(cases)
 
 
