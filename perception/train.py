@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -27,8 +27,17 @@ from perception.pointnet import (
     sample_cloud,
 )
 from robot.interface import CameraIntrinsics
+from semnav.errors import InputError
 
-__all__ = ["TrainReport", "detector_targets", "train_detector", "pointnet_targets", "train_pointnet", "load_cache"]
+__all__ = [
+    "TrainReport",
+    "detector_targets",
+    "train_detector",
+    "resolve_device",
+    "pointnet_targets",
+    "train_pointnet",
+    "load_cache",
+]
 
 log = logging.getLogger(__name__)
 
@@ -86,7 +95,7 @@ def _assign(ctr, stride, boxes, radius: float = 2.5):  # type: ignore[no-untyped
 
     N = ctr.shape[1]
     if boxes.shape[0] == 0:
-        return torch.full((N,), -1, dtype=torch.long)
+        return torch.full((N,), -1, dtype=torch.long, device=ctr.device)
     x, y = ctr[0][:, None], ctr[1][:, None]
     x0, y0, x1, y1 = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
     inside = (x > x0) & (x < x1) & (y > y0) & (y < y1)
@@ -149,53 +158,26 @@ def _zoom(
     return out, np.array(boxes, np.float32), cls[keep], np.stack(ms)
 
 
-def train_detector(
-    cache: dict[str, NDArray],
-    out_path: Path,
-    minutes: float = 6.0,
-    seed: int = 0,
-    batch: int = 8,
-    lr: float = 3e-3,
-    cfg: DetectorConfig | None = None,
-    progress: Progress | None = None,
-    init: Path | None = None,
-    zoom: float = 1.6,
-) -> TrainReport:
-    """Train the YOLO-seg network for ``minutes`` of wall time and save fp16 weights.
+DetectorBatch = tuple[NDArray[np.uint8], list[tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float32]]]]
 
-    Augmentation: horizontal flips, and on half the images a random crop enlarged back
-    to the input size by up to ``zoom`` (objects seen nearer than the renders show them).
+
+def _detector_batches(
+    colors: NDArray[np.uint8],
+    targets: list[tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.bool_]]],
+    rng: np.random.Generator,
+    batch: int,
+    zoom: float,
+) -> Iterator[DetectorBatch]:
+    """Endless augmented batches: images (B, H, W, 3) and per image boxes, COCO ids, masks at 1/4 size.
+
+    Augmentation: horizontal flips, and on half the images a random crop enlarged back to
+    the input size by up to ``zoom``. Draws from ``rng`` in the same order whatever runs it.
     """
-    import time
-
-    import torch
-    from torch.nn import functional as F
-
-    torch.manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    cfg = cfg or DetectorConfig(channels=(12, 24, 48, 96))
-    model = TorchDetector.load(init).model if init else build_detector(cfg)
-    model.train()
-    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
-    colors, inst, classes = cache["color"], cache["instance"], cache["classes"]
-    n = len(colors)
-    H, W = cfg.height, cfg.width
-    if colors.shape[1:3] != (H, W):
-        raise ValueError(f"cache images are {colors.shape[2]}x{colors.shape[1]}, the detector needs {W}x{H}")
-    targets = [detector_targets(inst[i], classes[i]) for i in range(n)]
-    t0 = time.monotonic()
-    budget = minutes * 60.0
-    step, seen, ema = 0, 0, None
+    n, H, W = len(colors), colors.shape[1], colors.shape[2]
     while True:
-        frac = (time.monotonic() - t0) / budget
-        if frac >= 1.0:
-            break
-        for g in opt.param_groups:
-            g["lr"] = lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * min(frac, 1.0)))) * min(1.0, (step + 1) / 30)
         idx = rng.integers(0, n, batch)
         flips = rng.random(batch) < 0.5
-        imgs = []
-        tb, tc, tm = [], [], []
+        imgs, tgts = [], []
         for i, fl in zip(idx, flips, strict=True):
             img = colors[i]
             b, c, m = targets[i]
@@ -207,62 +189,198 @@ def train_detector(
                 b = b.copy()
                 b[:, [0, 2]] = W - b[:, [2, 0]]
             imgs.append(np.ascontiguousarray(img))
-            tb.append(torch.from_numpy(np.ascontiguousarray(b)))
-            tc.append(torch.from_numpy(c))
             m4 = (
                 m.reshape(m.shape[0], H // 4, 4, W // 4, 4).mean(axis=(2, 4))
                 if len(m)
                 else np.zeros((0, H // 4, W // 4))
             )
-            tm.append(torch.from_numpy(m4.astype(np.float32)))
-        x = torch.from_numpy(np.stack(imgs).astype(np.float32) / 255.0).permute(0, 3, 1, 2)
-        out = model(x)
-        ctr, stride = out["centres"], out["strides"]
-        cls_logits = out["cls"]  # (B, nc, N)
-        cls_t = torch.zeros_like(cls_logits)
-        box_l, mask_l, npos = torch.zeros(()), torch.zeros(()), 0
-        protos = out["protos"]  # (B, nm, h, w)
-        for bi in range(batch):
-            a = _assign(ctr, stride, tb[bi])
-            pos = torch.nonzero(a >= 0).flatten()
-            if pos.numel() == 0:
-                continue
-            g = a[pos]
-            pred = out["xyxy"][bi][:, pos].T
-            giou, iou = _giou(pred, tb[bi][g])
-            cls_t[bi, tc[bi][g], pos] = iou.detach().clamp(min=0.05)
-            box_l = box_l + (1 - giou).sum()
-            coef = out["coef"][bi][:, pos].T  # (P, nm)
-            ml = (coef @ protos[bi].flatten(1)).view(-1, H // 4, W // 4)
-            gm = tm[bi][g]
-            bx = tb[bi][g] / 4
-            ys = torch.arange(H // 4).view(1, -1, 1) + 0.5
-            xs = torch.arange(W // 4).view(1, 1, -1) + 0.5
-            crop = (
-                (xs >= bx[:, 0, None, None])
-                & (xs <= bx[:, 2, None, None])
-                & (ys >= bx[:, 1, None, None])
-                & (ys <= bx[:, 3, None, None])
-            ).float()
-            bce = F.binary_cross_entropy_with_logits(ml, gm, reduction="none") * crop
-            mask_l = mask_l + (bce.sum(dim=(1, 2)) / crop.sum(dim=(1, 2)).clamp(min=1)).sum()
-            npos += pos.numel()
-        npos = max(npos, 1)
-        # quality focal loss (Li et al. 2020): BCE towards the IoU, down-weighted where already right
-        p = torch.sigmoid(cls_logits)
-        qfl = F.binary_cross_entropy_with_logits(cls_logits, cls_t, reduction="none") * (p - cls_t).abs().pow(2)
-        loss = qfl.sum() / npos + 2.0 * box_l / npos + 2.0 * mask_l / npos
-        opt.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
-        opt.step()
-        step += 1
-        seen += batch
-        lv = float(loss.detach())
-        ema = lv if ema is None else 0.95 * ema + 0.05 * lv
-        if progress is not None:
-            progress(step, min(frac, 1.0), f"loss {ema:.3f}")
-    model.eval()
+            tgts.append((np.ascontiguousarray(b), c, m4.astype(np.float32)))
+        yield np.stack(imgs), tgts
+
+
+class _Prefetch:
+    """Runs a generator on a background thread, ``depth`` items ahead, in its own order.
+
+    The training step on the accelerator (or torch's threads) overlaps the next batch's
+    augmentation; the items and their order are those of the generator run inline.
+    ``depth`` 0 runs it inline.
+    """
+
+    def __init__(self, items: Iterator[DetectorBatch], depth: int = 3) -> None:
+        import queue
+        import threading
+
+        self._items = items if depth <= 0 else None  # depth 0: no thread, the generator runs inline
+        if self._items is not None:
+            return
+        self._queue: queue.Queue[DetectorBatch | BaseException] = queue.Queue(maxsize=depth)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(items,), name="detector-batches", daemon=True)
+        self._thread.start()
+
+    def _run(self, items: Iterator[DetectorBatch]) -> None:
+        import queue
+
+        try:
+            for item in items:
+                while not self._stop.is_set():
+                    try:
+                        self._queue.put(item, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if self._stop.is_set():
+                    return
+        except BaseException as e:  # handed to the consumer, raised there
+            self._queue.put(e)
+
+    def next(self) -> DetectorBatch:
+        if self._items is not None:
+            return next(self._items)
+        item = self._queue.get()
+        if isinstance(item, BaseException):
+            raise item
+        return item
+
+    def close(self) -> None:
+        if self._items is not None:
+            return
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+
+def resolve_device(name: str) -> str:
+    """``auto`` -> ``cuda`` when torch sees a GPU, else ``cpu``; ``cuda`` without a GPU is an error."""
+    import torch
+
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise InputError(f"--device {name}: torch {torch.__version__} sees no CUDA GPU on this machine "
+                         "(the CPU build of torch has none; use --device cpu)")
+    if name != "cpu" and not name.startswith("cuda"):
+        raise InputError(f"--device must be auto, cpu or cuda[:N], got {name!r}")
+    return name
+
+
+def train_detector(
+    cache: dict[str, NDArray],
+    out_path: Path,
+    minutes: float = 6.0,
+    seed: int = 0,
+    batch: int = 8,
+    lr: float = 3e-3,
+    cfg: DetectorConfig | None = None,
+    progress: Progress | None = None,
+    init: Path | None = None,
+    zoom: float = 1.6,
+    device: str = "cpu",
+    steps: int | None = None,
+    prefetch: int = 3,
+) -> TrainReport:
+    """Train the YOLO-seg network for ``minutes`` of wall time (or ``steps`` steps) and save fp16 weights.
+
+    Augmentation: horizontal flips, and on half the images a random crop enlarged back
+    to the input size by up to ``zoom`` (objects seen nearer than the renders show them).
+    ``device`` is a torch device ("cpu", "cuda"); batches are augmented on a background
+    thread, ``prefetch`` batches ahead, while the step runs (0: inline; the same batches
+    either way). With ``steps`` the cosine schedule runs over that many steps (the same run
+    on any machine) and ``minutes`` only caps the wall time.
+    """
+    import time
+
+    import torch
+    from torch.nn import functional as F
+
+    if steps is not None and steps < 1:
+        raise ValueError(f"steps must be at least 1, got {steps}")
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    if init:
+        loaded = TorchDetector.load(init)
+        if cfg is not None and cfg != loaded.cfg:
+            raise InputError(f"{init} holds a network of {loaded.cfg.channels} channels, not {cfg.channels}")
+        cfg, model = loaded.cfg, loaded.model
+    else:
+        cfg = cfg or DetectorConfig(channels=(12, 24, 48, 96))
+        model = build_detector(cfg)
+    dev = torch.device(device)
+    model.to(dev)
+    model.train()
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
+    colors, inst, classes = cache["color"], cache["instance"], cache["classes"]
+    n = len(colors)
+    H, W = cfg.height, cfg.width
+    if colors.shape[1:3] != (H, W):
+        raise ValueError(f"cache images are {colors.shape[2]}x{colors.shape[1]}, the detector needs {W}x{H}")
+    targets = [detector_targets(inst[i], classes[i]) for i in range(n)]
+    ys = (torch.arange(H // 4, device=dev).view(1, -1, 1) + 0.5).float()
+    xs = (torch.arange(W // 4, device=dev).view(1, 1, -1) + 0.5).float()
+    batches = _Prefetch(_detector_batches(colors, targets, rng, batch, zoom), prefetch)
+    t0 = time.monotonic()
+    budget = minutes * 60.0
+    step, seen, ema = 0, 0, None
+    try:
+        while True:
+            elapsed = (time.monotonic() - t0) / budget
+            if elapsed >= 1.0 or (steps is not None and step >= steps):
+                break
+            frac = min(step / steps if steps is not None else elapsed, 1.0)
+            for g in opt.param_groups:
+                g["lr"] = lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * frac))) * min(1.0, (step + 1) / 30)
+            imgs, tgts = batches.next()
+            x = (torch.from_numpy(imgs).to(dev).float() / 255.0).permute(0, 3, 1, 2)
+            tb = [torch.from_numpy(b).to(dev) for b, _, _ in tgts]
+            tc = [torch.from_numpy(c).to(dev) for _, c, _ in tgts]
+            tm = [torch.from_numpy(m).to(dev) for _, _, m in tgts]
+            out = model(x)
+            ctr, stride = out["centres"], out["strides"]
+            cls_logits = out["cls"]  # (B, nc, N)
+            cls_t = torch.zeros_like(cls_logits)
+            box_l, mask_l, npos = torch.zeros((), device=dev), torch.zeros((), device=dev), 0
+            protos = out["protos"]  # (B, nm, h, w)
+            for bi in range(batch):
+                a = _assign(ctr, stride, tb[bi])
+                pos = torch.nonzero(a >= 0).flatten()
+                if pos.numel() == 0:
+                    continue
+                g = a[pos]
+                pred = out["xyxy"][bi][:, pos].T
+                giou, iou = _giou(pred, tb[bi][g])
+                cls_t[bi, tc[bi][g], pos] = iou.detach().clamp(min=0.05)
+                box_l = box_l + (1 - giou).sum()
+                coef = out["coef"][bi][:, pos].T  # (P, nm)
+                ml = (coef @ protos[bi].flatten(1)).view(-1, H // 4, W // 4)
+                gm = tm[bi][g]
+                bx = tb[bi][g] / 4
+                crop = (
+                    (xs >= bx[:, 0, None, None])
+                    & (xs <= bx[:, 2, None, None])
+                    & (ys >= bx[:, 1, None, None])
+                    & (ys <= bx[:, 3, None, None])
+                ).float()
+                bce = F.binary_cross_entropy_with_logits(ml, gm, reduction="none") * crop
+                mask_l = mask_l + (bce.sum(dim=(1, 2)) / crop.sum(dim=(1, 2)).clamp(min=1)).sum()
+                npos += pos.numel()
+            npos = max(npos, 1)
+            # quality focal loss (Li et al. 2020): BCE towards the IoU, down-weighted where already right
+            p = torch.sigmoid(cls_logits)
+            qfl = F.binary_cross_entropy_with_logits(cls_logits, cls_t, reduction="none") * (p - cls_t).abs().pow(2)
+            loss = qfl.sum() / npos + 2.0 * box_l / npos + 2.0 * mask_l / npos
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            opt.step()
+            step += 1
+            seen += batch
+            lv = float(loss.detach())
+            ema = lv if ema is None else 0.95 * ema + 0.05 * lv
+            if progress is not None:
+                done = step / steps if steps is not None else (time.monotonic() - t0) / budget
+                progress(step, min(done, 1.0), f"loss {ema:.3f}")
+    finally:
+        batches.close()
+    model.to("cpu").eval()
     TorchDetector(model, cfg).save(out_path)
     return TrainReport(step, time.monotonic() - t0, float(ema or 0.0), seen)
 

@@ -35,3 +35,20 @@ def test_render_version_2_frames_are_cached_under_their_own_name(shared_dir, tmp
     assert (tmp_path / "frames_sim_v2_s7_n2.npz").is_file()
     assert not (tmp_path / "frames_sim_s7_n2.npz").exists()  # version 1's name stays version 1's
     assert cache["color"].shape == (2, 240, 320, 3)
+
+
+def test_bad_training_options_of_the_detector_exit_2_with_a_message(capsys: pytest.CaptureFixture[str]) -> None:
+    cmd = next(c for c in COMMANDS if c.path == ("train", "detector"))
+    parser = argparse.ArgumentParser()
+    cmd.configure(parser)
+    cases = [
+        (["--channels", "8", "16", "33", "64"], "--channels must be four even numbers of at least 4, got 8 16 33 64"),
+        (["--channels", "8", "16", "32", "64", "--init", "x.pt"], "--channels and --init exclude each other"),
+        (["--batch", "0"], "--batch must lie in 1..1024, got 0"),
+        (["--steps", "0"], "--steps must be at least 1, got 0"),
+        (["--render-workers", "0"], "--render-workers must lie in 1..256, got 0"),
+        (["--device", "tpu"], "--device must be auto, cpu or cuda[:N], got 'tpu'"),
+    ]
+    for argv, message in cases:
+        assert cmd.run(parser.parse_args(argv)) == EXIT_INVALID, argv
+        assert message in capsys.readouterr().out
