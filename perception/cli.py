@@ -37,10 +37,11 @@ def _common(p: argparse.ArgumentParser, minutes: float) -> None:
     p.add_argument(
         "--renders",
         type=int,
-        choices=(1, 2),
+        choices=(1, 2, 3),
         default=1,
         help="version of the rendered rooms: 1 (default) what the shipped weights were trained on; 2 hangs the "
-        "AWS clock and pictures on walls facing the room and adds the pictures as distractors (docs/perception.md)",
+        "AWS clock and pictures on walls facing the room and adds the pictures as distractors; 3 is 2 with every "
+        "COCO class placed equally often (docs/perception.md)",
     )
     p.add_argument(
         "--data-seeds",

@@ -130,8 +130,11 @@ AWS_WALL_MODELS: dict[str, float] = {
     "residential_PortraitE_01": 90.0,
     "residential_Board_01": 90.0,
 }
-#: versions of the training renders (1: the shipped weights'; 2: the wall models fixed)
-RENDER_VERSIONS: tuple[int, ...] = (1, 2)
+#: versions of the training renders (1: the shipped weights'; 2: the wall models fixed; 3: version 2's
+#: library with every COCO class placed equally often, see :func:`random_room`)
+RENDER_VERSIONS: tuple[int, ...] = (1, 2, 3)
+#: version 3: the share of placements that are distractors (version 1's library has about this share)
+BALANCED_DISTRACTOR_SHARE = 0.35
 
 NO_CLASS = -1
 
@@ -569,8 +572,35 @@ def _yaw(yaw: float, t: tuple[float, float, float]) -> NDArray[np.float64]:
     return T
 
 
+def _picker(rng: np.random.Generator, library: list[ObjectTemplate], balanced: bool):  # type: ignore[no-untyped-def]
+    """A function drawing the next template: uniform over ``library``, or class-balanced.
+
+    Balanced (render version 3): a distractor with probability
+    :data:`BALANCED_DISTRACTOR_SHARE` (version 2's share), else a COCO class drawn uniformly
+    from the classes the library holds, then one of its templates. Uniform over templates,
+    the bicycle (one model) is drawn an eighth as often as a dining table (eight models).
+    """
+    if not balanced:
+        return lambda: library[int(rng.integers(len(library)))]
+    by_class: dict[int, list[ObjectTemplate]] = {}
+    for t in library:
+        if t.class_id >= 0:
+            by_class.setdefault(t.class_id, []).append(t)
+    distractors = [t for t in library if t.class_id < 0]
+    classes = sorted(by_class)
+
+    def pick() -> ObjectTemplate:
+        if distractors and (not classes or rng.random() < BALANCED_DISTRACTOR_SHARE):
+            return distractors[int(rng.integers(len(distractors)))]
+        group = by_class[classes[int(rng.integers(len(classes)))]]
+        return group[int(rng.integers(len(group)))]
+
+    return pick
+
+
 def random_room(
-    rng: np.random.Generator, library: list[ObjectTemplate], n_objects: tuple[int, int] = (5, 14)
+    rng: np.random.Generator, library: list[ObjectTemplate], n_objects: tuple[int, int] = (5, 14),
+    balanced: bool = False,
 ) -> tuple[list[SceneMesh], dict[int, int], NDArray[np.float64], list[NDArray[np.float64]]]:
     """A randomized room: meshes (in ``world``), instance -> class, room size, object centres."""
     L, Wd, Hh = rng.uniform(3.0, 8.0), rng.uniform(3.0, 7.0), rng.uniform(2.4, 3.2)
@@ -591,11 +621,24 @@ def random_room(
     centres: list[NDArray[np.float64]] = []
     placed: list[tuple[float, float, float, float, float]] = []  # x0, y0, x1, y1, top z
     n = int(rng.integers(n_objects[0], n_objects[1] + 1))
+    pick = _picker(rng, library, balanced)
+    # balanced: the room's n draws placed largest first, three tries each, so that couches
+    # and beds find floor before small things take it (drawn in turn, most found the room full)
+    tries = None
+    if balanced:
+        drawn = sorted((pick() for _ in range(n)), key=lambda t: -float(np.hypot(*t.size_m[:2])))
+        tries = [(j, t) for j, t in enumerate(drawn) for _ in range(3)]
+    done: set[int] = set()
     inst = 1
-    for _ in range(n * 3):
+    for k in range(n * 3):
         if inst > n:
             break
-        tpl = library[int(rng.integers(len(library)))]
+        if tries is not None:
+            j, tpl = tries[k]
+            if j in done:
+                continue
+        else:
+            tpl = pick()
         sx, sy, sz = tpl.size_m
         if math.hypot(sx, sy) > min(L, Wd) - 0.4 or sz > Hh - 0.1:
             continue
@@ -642,6 +685,8 @@ def random_room(
         if not tpl.on_wall and z == 0.0:
             placed.append((lo[0], lo[1], hi[0], hi[1], hi[2]))
         centres.append((lo + hi) / 2)
+        if tries is not None:
+            done.add(tries[k][0])
         inst += 1
     return meshes, classes, np.array([L, Wd, Hh]), centres
 
@@ -851,6 +896,7 @@ def generate(
     width: int = 320,
     height: int = 240,
     views_per_room: int = 8,
+    balanced: bool = False,
 ) -> Iterator[Frame]:
     """Render ``n_frames`` randomized frames (several camera poses per room).
 
@@ -863,7 +909,7 @@ def generate(
     while made < n_frames:
         # fresh procedural sizes/colours per room
         lib = library + procedural_templates(rng) + sim_shape_templates(rng)
-        meshes, classes, room, centres = random_room(rng, lib)
+        meshes, classes, room, centres = random_room(rng, lib, balanced=balanced)
         if not centres:
             continue
         lighting = _random_lighting(rng)
@@ -922,7 +968,7 @@ def generate_cache(
     lib = load_aws_templates(worlds_dir, version=version) if worlds_dir is not None else []
     lib = lib or procedural_templates(np.random.default_rng(seed + 1))
     frames = []
-    for f in generate(n_frames, rng, lib, width, height):
+    for f in generate(n_frames, rng, lib, width, height, balanced=version >= 3):
         frames.append(f)
         if progress is not None:
             progress(len(frames))  # type: ignore[operator]

@@ -112,4 +112,41 @@ def test_render_version_2_hangs_wall_models_flat_facing_the_room(shared_dir) -> 
     with pytest.raises(ValueError, match="version-1 training library"):
         load_aws_templates(shared_dir / "worlds", ["residential_PortraitA_01"])
     with pytest.raises(ValueError, match="render version"):
-        load_aws_templates(shared_dir / "worlds", version=3)
+        load_aws_templates(shared_dir / "worlds", version=4)
+
+
+def _template(name: str, class_id: int, size: tuple[float, float, float]):  # type: ignore[no-untyped-def]
+    from perception.datagen import ObjectTemplate
+
+    part = _box(size, (0.0, 0.0, size[2] / 2), np.array([0.5, 0.5, 0.5]))
+    return ObjectTemplate(name, class_id, [part], np.array(size), small=max(size) < 0.3)
+
+
+def test_render_version_3_draws_every_class_equally_often() -> None:
+    from perception.datagen import BALANCED_DISTRACTOR_SHARE, _picker
+
+    couch, cup = COCO_CLASSES.index("couch"), COCO_CLASSES.index("cup")
+    library = [_template("couch", couch, (2.0, 0.9, 0.8))]
+    library += [_template(f"cup{i}", cup, (0.08, 0.08, 0.1)) for i in range(8)]
+    library += [_template(f"crate{i}", -1, (0.5, 0.5, 0.5)) for i in range(3)]
+    for balanced, couch_share in ((False, 1 / 12), (True, (1 - BALANCED_DISTRACTOR_SHARE) / 2)):
+        pick = _picker(np.random.default_rng(0), library, balanced)
+        draws = [pick() for _ in range(6000)]
+        share = sum(t.class_id == couch for t in draws) / len(draws)
+        assert abs(share - couch_share) < 0.02, (balanced, share)
+    assert abs(sum(t.class_id < 0 for t in draws) / len(draws) - BALANCED_DISTRACTOR_SHARE) < 0.02
+
+
+def test_render_version_3_rooms_place_large_things_first() -> None:
+    from perception.datagen import random_room
+
+    couch, cup = COCO_CLASSES.index("couch"), COCO_CLASSES.index("cup")
+    library = [_template("couch", couch, (2.0, 0.9, 0.8))] + [_template(f"cup{i}", cup, (0.08, 0.08, 0.1))
+                                                              for i in range(8)]
+    rooms = {False: 0, True: 0}
+    for balanced in rooms:
+        rng = np.random.default_rng(1)
+        for _ in range(40):
+            _, classes, _, _ = random_room(rng, library, n_objects=(6, 6), balanced=balanced)
+            rooms[balanced] += couch in classes.values()
+    assert rooms[True] > 1.5 * rooms[False], rooms  # half the draws are couches, and they get the floor first
