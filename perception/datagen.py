@@ -133,7 +133,7 @@ AWS_WALL_MODELS: dict[str, float] = {
 #: versions of the training renders (1: the shipped weights'; 2: the wall models fixed; 3: version 2's
 #: library with every COCO class placed equally often, see :func:`random_room`)
 RENDER_VERSIONS: tuple[int, ...] = (1, 2, 3)
-#: version 3: the share of placements that are distractors (version 1's library has about this share)
+#: version 3: the share of placements that are distractors (version 2's library has this share, 34 of 98 templates)
 BALANCED_DISTRACTOR_SHARE = 0.35
 
 NO_CLASS = -1
@@ -602,7 +602,11 @@ def random_room(
     rng: np.random.Generator, library: list[ObjectTemplate], n_objects: tuple[int, int] = (5, 14),
     balanced: bool = False,
 ) -> tuple[list[SceneMesh], dict[int, int], NDArray[np.float64], list[NDArray[np.float64]]]:
-    """A randomized room: meshes (in ``world``), instance -> class, room size, object centres."""
+    """A randomized room: meshes (in ``world``), instance -> class, room size, object centres.
+
+    ``balanced`` (render version 3): templates drawn class by class (:func:`_picker`) and the
+    room's draws placed largest first; otherwise drawn uniformly and placed in turn.
+    """
     L, Wd, Hh = rng.uniform(3.0, 8.0), rng.uniform(3.0, 7.0), rng.uniform(2.4, 3.2)
     meshes: list[SceneMesh] = [
         _textured_box((L, Wd, 0.1), (L / 2, Wd / 2, -0.05), _procedural_texture(rng), rng.uniform(0.3, 2.0)),
@@ -623,7 +627,7 @@ def random_room(
     n = int(rng.integers(n_objects[0], n_objects[1] + 1))
     pick = _picker(rng, library, balanced)
     # balanced: the room's n draws placed largest first, three tries each, so that couches
-    # and beds find floor before small things take it (drawn in turn, most found the room full)
+    # and beds find floor before small things take it
     tries = None
     if balanced:
         drawn = sorted((pick() for _ in range(n)), key=lambda t: -float(np.hypot(*t.size_m[:2])))

@@ -218,21 +218,25 @@ class _Prefetch:
         self._thread = threading.Thread(target=self._run, args=(items,), name="detector-batches", daemon=True)
         self._thread.start()
 
-    def _run(self, items: Iterator[DetectorBatch]) -> None:
+    def _put(self, item: DetectorBatch | BaseException) -> bool:
+        """Queue ``item`` unless the consumer closed first; False then."""
         import queue
 
+        while not self._stop.is_set():
+            try:
+                self._queue.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def _run(self, items: Iterator[DetectorBatch]) -> None:
         try:
             for item in items:
-                while not self._stop.is_set():
-                    try:
-                        self._queue.put(item, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if self._stop.is_set():
+                if not self._put(item):
                     return
         except BaseException as e:  # handed to the consumer, raised there
-            self._queue.put(e)
+            self._put(e)
 
     def next(self) -> DetectorBatch:
         if self._items is not None:

@@ -96,3 +96,17 @@ def test_caches_rendered_in_parallel_are_those_rendered_one_by_one(tmp_path: Pat
     seq = _frames(parser.parse_args([*common, "--cache", str(tmp_path / "seq")]))
     assert sorted(p.name for p in (tmp_path / "par").iterdir()) == ["frames_sim_s5_n2.npz", "frames_sim_s6_n2.npz"]
     assert set(par) == set(seq) and all(np.array_equal(par[k], seq[k]) for k in par)
+
+
+def test_an_error_while_making_batches_reaches_the_training_loop() -> None:
+    def broken():  # type: ignore[no-untyped-def]
+        yield np.zeros((1, 4, 4, 3), np.uint8), []
+        raise ValueError("a frame without instances")
+
+    ahead = _Prefetch(broken(), depth=1)
+    try:
+        ahead.next()
+        with pytest.raises(ValueError, match="a frame without instances"):
+            ahead.next()
+    finally:
+        ahead.close()
