@@ -119,7 +119,7 @@ def _frames(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     missing = [s for s in seeds if not _cache_path(args, s).is_file()]
     if missing and args.worlds is None:
         print("no --worlds folder: the rooms get procedural objects only, no Gazebo meshes")
-    workers = min(max(1, getattr(args, "render_workers", 1)), len(missing) or 1)
+    workers = min(args.render_workers, len(missing) or 1)
     with Progress() as bar:
         tasks = {s: bar.add_task(f"rendering {args.frames} randomized frames (seed {s}, version {args.renders})",
                                  total=args.frames) for s in missing}

@@ -517,9 +517,7 @@ def load_aws_templates(worlds_dir: Path, names: Iterable[str] | None = None, ver
         if version >= 2:
             on_wall = name in AWS_WALL_MODELS
             if on_wall:
-                turn = math.radians(AWS_WALL_MODELS[name])
-                R = np.array([[math.cos(turn), -math.sin(turn), 0.0], [math.sin(turn), math.cos(turn), 0.0],
-                              [0.0, 0.0, 1.0]])
+                R = _yaw(math.radians(AWS_WALL_MODELS[name]), (0.0, 0.0, 0.0))[:3, :3]
                 for p in parts:
                     p.vertices = p.vertices @ R.T
                 v = np.vstack([p.vertices for p in parts])
