@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -13,6 +14,9 @@ from semnav.commands import EXIT_INTERRUPTED, EXIT_INVALID, Command
 from semnav.errors import SemnavError
 
 __all__ = ["main", "build_parser", "COMMAND_MODULES"]
+
+# What a command killed by SIGPIPE exits with (128 + 13), as `yes | head` does.
+EXIT_BROKEN_PIPE = 141
 
 # Listed explicitly: nothing registers itself by being imported.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -70,6 +74,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``semnav`` console script."""
+    try:
+        try:
+            status = _main(argv)
+        except SystemExit:  # --help, --version, usage errors: what they printed is flushed here too
+            sys.stdout.flush()
+            raise
+        sys.stdout.flush()  # a reader that went away shows here, not in the interpreter's flush at exit
+        return status
+    except BrokenPipeError:
+        # stdout's reader stopped reading (`semnav plan ... | head`): end quietly with SIGPIPE's status;
+        # stdout goes to /dev/null so that the interpreter's last flush does not fail again
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError):  # a stdout with no file descriptor (captured in tests)
+            pass
+        return EXIT_BROKEN_PIPE
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)

@@ -111,3 +111,23 @@ def test_run_params_set_top_level_parameters(tmp_path: Path, capsys: pytest.Capt
     assert "--param: countdwn_ticks: " in capsys.readouterr().err
     assert main(["run", str(EXAMPLE), "--param", "nothing", "--quiet"]) == 2
     assert "write NAME=VALUE" in capsys.readouterr().err
+
+
+def test_a_reader_that_stops_early_ends_the_command_quietly(tmp_path: Path) -> None:
+    """`semnav plan ... | head -1`: the reader goes away mid-output; the command ends with SIGPIPE's
+    status (141, as `yes | head` does) and no traceback."""
+    import subprocess
+    import sys
+
+    (tmp_path / "row.map").write_text("type octile\nheight 1\nwidth 8\nmap\n........\n")
+    rows = "".join(f"0\trow.map\t8\t1\t0\t0\t{1 + i % 7}\t0\t{1 + i % 7}\n" for i in range(3000))  # ~230 kB printed
+    (tmp_path / "row.map.scen").write_text("version 1\n" + rows)
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "plan", "--map", str(tmp_path / "row.map"),
+                             "--scen", str(tmp_path / "row.map.scen")], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None and proc.stderr is not None
+    assert "planned" in proc.stdout.readline()  # the header came, then the reader stops
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "BrokenPipeError" not in err and "Exception ignored" not in err, err
