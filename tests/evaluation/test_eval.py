@@ -69,7 +69,7 @@ def test_ray_backend_runs_the_same_trial(three_trials: tuple[Path, Any], model_c
 def test_a_request_never_understood_keeps_what_was_heard(model_cache: dict[str, Any]) -> None:
     """ask_again clears the blackboard's "heard" before each question; the record still says what
     the robot heard last, so the failure is judged on it (speech: the object was not heard)."""
-    from evaluation.trials import TrialPlan, run_trial
+    from evaluation.trials import TrialPlan, _mentions, run_trial
 
     cache = WorldCache()
     cache.models = model_cache
@@ -78,7 +78,10 @@ def test_a_request_never_understood_keeps_what_was_heard(model_cache: dict[str, 
     plan = TrialPlan(0, 5, (spawn.x_m, spawn.y_m, spawn.yaw_rad), "tv", "What is the weather like today?")
     record = run_trial(plan, TrialConfig(world="apartment", seed=5, max_duration_s=60.0), cache)
     assert record.predicted_label is None and record.failure == "speech" and not record.success
-    assert record.heard and "weather" in record.heard.lower()
+    # what was heard is kept (not the None ask_again left); whisper's exact words differ between CPUs
+    # ("weather" on one, "winner" on another), so only what the failure cause is judged on is checked
+    assert isinstance(record.heard, str) and record.heard.strip()
+    assert not _mentions(record.heard, "tv")  # hence "speech", not "intent"
     assert record.rt_s is None and record.requests >= 2  # the commander repeated it when asked
 
 
