@@ -307,7 +307,7 @@ def main() -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from perception.onnx_runtime import OnnxDetector
+    from perception.onnx_runtime import load_detector
     from perception.pipeline import Perception, PerceptionParams, default_weights, draw
     from sim.camera import CameraConfig
     from sim.render import Renderer
@@ -340,7 +340,7 @@ def main() -> None:
         all_frames += [v.frame for v in views[:10]]
         if args.only_throughput:
             continue
-        det = eval_detector(OnnxDetector(det_path, conf_thr=0.05, threads=args.threads), views)
+        det = eval_detector(load_detector(det_path, conf_thr=0.05, threads=args.threads), views)
         con.print(
             f"[bold]{name}[/]: {len(views)} views, {det['gt_instances']} objects of {det['classes']} classes; "
             f"box AP50 {det['box_ap50']:.3f}, mask AP50 {det['mask_ap50']:.3f}"
@@ -373,7 +373,8 @@ def main() -> None:
             plot_score(world, m["score"], args.png / f"{name}_D.png")
     for th in sorted({1, args.threads}):
         torch.set_num_threads(th)
-        p_th = Perception.load_default(PerceptionParams(threads=th))
+        p_th = (Perception.from_files(det_path, default_weights()[1], PerceptionParams(threads=th))
+                if args.detector else Perception.load_default(PerceptionParams(threads=th)))
         fps = throughput(p_th, all_frames)
         fps_all = throughput_all_stages(p_th, all_frames)
         n_det = np.mean([len(p_th.process_full(f).detections) for f in all_frames[:6]])

@@ -10,6 +10,12 @@ pieces (a chair's back and seat), so the best region of a mask is joined with th
 regions that lie almost wholly (``join_inside`` of their pixels) inside the mask, and the
 joined region is kept where its IoU with the mask is higher. ``join_inside=None`` is the
 paper's single best region.
+
+Box detectors (CenterNet, NanoDet: ``Detection.mask_from_box``) give no mask. For them
+eq. 1 is taken on boxes: a detection's IoU with a region is the IoU of its box with the
+region's bounding box (the pixels' extent), regions lying ``join_inside`` inside the box
+are joined with the best one in the same way (the joined region's bounding box), and the
+object's points are those of the matched region inside the box.
 """
 
 from __future__ import annotations
@@ -25,7 +31,8 @@ from perception.types import Detection, Region
 from robot.interface import CameraIntrinsics
 from semnav.errors import InputError
 
-__all__ = ["Match", "mask_iou", "iou_matrix", "match_masks", "join_regions", "robust_centroid", "visible_width_m",
+__all__ = ["Match", "mask_iou", "iou_matrix", "box_iou_matrix", "join_regions_boxes", "match_masks", "join_regions",
+           "robust_centroid", "visible_width_m",
            "fuse", "FallbackMode", "FALLBACK_MODES", "fallback_mode"]
 
 DEFAULT_TAU = 0.8
@@ -91,6 +98,70 @@ def iou_matrix(masks: list[NDArray[np.bool_]], regions: list[NDArray[np.bool_]])
             inter = int(np.count_nonzero(masks[i][r0:r1, c0:c1] & regions[j][r0:r1, c0:c1]))
             out[i, j] = inter / (ma + ra - inter)
     return out
+
+
+def _box_iou(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> float:
+    iw = min(a[2], b[2]) - max(a[0], b[0])
+    ih = min(a[3], b[3]) - max(a[1], b[1])
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    inter = iw * ih
+    return inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
+
+
+def _region_box(r: NDArray[np.bool_]) -> tuple[float, float, float, float] | None:
+    bb = _bbox(r)
+    return None if bb is None else (float(bb[2]), float(bb[0]), float(bb[3]), float(bb[1]))  # x0, y0, x1, y1
+
+
+def _pixel_box(d: Detection) -> tuple[float, float, float, float] | None:
+    """A box detection's box in pixel edges of its mask (the filled box), so it compares with region extents."""
+    bb = _bbox(d.mask)
+    return None if bb is None else (float(bb[2]), float(bb[0]), float(bb[3]), float(bb[1]))
+
+
+def box_iou_matrix(detections: list[Detection], regions: list[NDArray[np.bool_]]) -> NDArray[np.float64]:
+    """(len(detections), len(regions)) IoU of each detection's box with each region's bounding box."""
+    out = np.zeros((len(detections), len(regions)))
+    rb = [_region_box(r) for r in regions]
+    for i, d in enumerate(detections):
+        db = _pixel_box(d)
+        if db is None:
+            continue
+        for j, b in enumerate(rb):
+            if b is not None:
+                out[i, j] = _box_iou(db, b)
+    return out
+
+
+def join_regions_boxes(
+    detections: list[Detection], regions: list[NDArray[np.bool_]], ious: NDArray[np.float64], inside: float
+) -> tuple[NDArray[np.float64], list[tuple[int, ...]]]:
+    """:func:`join_regions` for box detections: the best region joined with those lying ``inside`` the box.
+
+    The joined region's bounding box is compared with the detection's box; it is kept where that IoU is higher.
+    """
+    out = ious.copy()
+    members: list[tuple[int, ...]] = [() for _ in detections]
+    if ious.size == 0:
+        return out, members
+    r_area = [int(np.count_nonzero(r)) for r in regions]
+    for i, d in enumerate(detections):
+        j = int(np.argmax(ious[i]))
+        if ious[i, j] <= 0.0:
+            continue
+        part = [k for k, r in enumerate(regions)
+                if k != j and r_area[k] and np.count_nonzero(r & d.mask) >= inside * r_area[k]]
+        if not part:
+            continue
+        idx = (j, *part)
+        union = np.logical_or.reduce([regions[k] for k in idx])
+        db, ub = _pixel_box(d), _region_box(union)
+        iou = _box_iou(db, ub) if db is not None and ub is not None else 0.0
+        if iou > ious[i, j]:
+            out[i, j] = iou
+            members[i] = idx
+    return out, members
 
 
 def match_masks(ious: NDArray[np.float64], tau: float = DEFAULT_TAU) -> list[tuple[int, int, float]]:
@@ -217,10 +288,22 @@ def fuse(
         raise InputError(f"join_inside must lie in (0, 1] or be None, got {join_inside}")
     depth = np.asarray(depth_m)
     masks, rmasks = [d.mask for d in detections], [r.mask for r in regions]
-    ious = iou_matrix(masks, rmasks)
+    boxed = [i for i, d in enumerate(detections) if d.mask_from_box]
+    masked = [i for i, d in enumerate(detections) if not d.mask_from_box]
+    ious = np.zeros((len(detections), len(regions)))
     joined: list[tuple[int, ...]] = [() for _ in masks]
-    if join_inside is not None:
-        ious, joined = join_regions(masks, rmasks, ious, join_inside)
+    for idx, by_box in ((masked, False), (boxed, True)):
+        if not idx:
+            continue
+        sub = [detections[i] for i in idx]
+        m = box_iou_matrix(sub, rmasks) if by_box else iou_matrix([d.mask for d in sub], rmasks)
+        js: list[tuple[int, ...]] = [() for _ in sub]
+        if join_inside is not None:
+            m, js = (join_regions_boxes(sub, rmasks, m, join_inside) if by_box
+                     else join_regions([d.mask for d in sub], rmasks, m, join_inside))
+        for k, i in enumerate(idx):
+            ious[i] = m[k]
+            joined[i] = js[k]
     out: list[Match] = []
     pairs = [(i, j, iou, rmasks[j] if not joined[i] else np.logical_or.reduce([rmasks[k] for k in joined[i]]))
              for i, j, iou in match_masks(ious, tau)]

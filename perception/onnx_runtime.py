@@ -22,7 +22,7 @@ from perception.types import Detection
 from semnav.coco import COCO_CLASSES
 from semnav.errors import MissingDependencyError, ModelError
 
-__all__ = ["export_onnx", "OnnxDetector"]
+__all__ = ["export_onnx", "OnnxDetector", "load_detector", "detector_kind"]
 
 log = logging.getLogger(__name__)
 
@@ -152,3 +152,28 @@ class OnnxDetector:
             conf_thr=self.conf_thr,
             iou_thr=self.iou_thr,
         )
+
+
+def detector_kind(path: str | Path) -> str:
+    """``"yoloseg"`` (ours or Ultralytics'), ``"centernet"`` or ``"nanodet"``, from an ``.onnx`` file's metadata."""
+    import onnx
+
+    p = Path(path)
+    if not p.is_file():
+        raise ModelError(f"detector model {p} does not exist")
+    try:
+        m = onnx.load(str(p), load_external_data=False)
+    except Exception as e:  # onnx raises DecodeError and others for a corrupt file
+        raise ModelError(f"{p} is not an ONNX model ({type(e).__name__}: {e})") from e
+    meta = {e.key: e.value for e in m.metadata_props}
+    return meta.get("semnav_kind", "yoloseg")
+
+
+def load_detector(path: str | Path, conf_thr: float = 0.3, threads: int = 1) -> Any:
+    """The detector an ``.onnx`` file holds: :class:`OnnxDetector` (YOLO-seg) or
+    :class:`perception.pretrained.BoxDetector` (converted CenterNet / NanoDet)."""
+    if detector_kind(path) == "yoloseg":
+        return OnnxDetector(path, conf_thr=conf_thr, threads=threads)
+    from perception.pretrained import BoxDetector
+
+    return BoxDetector(path, conf_thr=conf_thr, threads=threads)

@@ -27,7 +27,8 @@ from perception.types import Detection, Observation, Region
 from robot.interface import CameraIntrinsics, RGBDFrame
 from semnav.errors import InputError, ModelError
 
-__all__ = ["PerceptionParams", "Perception", "FrameResult", "default_weights", "draw", "centre_from_surface"]
+__all__ = ["PerceptionParams", "Perception", "FrameResult", "default_weights", "draw", "centre_from_surface",
+           "DETECTORS", "SIM_DETECTOR", "REAL_DETECTOR", "detector_file", "weights_info"]
 
 log = logging.getLogger(__name__)
 
@@ -140,15 +141,44 @@ class FrameResult:
     regions: list[Region] = field(default_factory=list)
 
 
-def default_weights() -> tuple[Path, Path]:
+#: the shipped detectors by name (files in ``perception/weights``)
+DETECTORS: dict[str, str] = {
+    "yoloseg": "detector.onnx",  # our YOLO-seg, trained from scratch on renders (masks)
+    "centernet": "centernet.onnx",  # COCO-pretrained CenterNet, converted from TF.js (boxes)
+    "nanodet": "nanodet.onnx",  # COCO-pretrained NanoDet, converted from TF.js (boxes)
+    "centernet-sim": "centernet_sim.onnx",  # the CenterNet fine-tuned on renders (boxes)
+}
+#: the simulated camera's detector and the real camera's (robot.yaml ``perception.detector`` overrides it)
+SIM_DETECTOR = "yoloseg"
+REAL_DETECTOR = "centernet"
+
+
+def detector_file(name: str | Path) -> Path:
+    """A shipped detector's file (a name of :data:`DETECTORS`), or ``name`` itself as a path."""
+    if isinstance(name, str) and name in DETECTORS:
+        return Path(str(resources.files("perception") / "weights" / DETECTORS[name]))
+    p = Path(name)
+    if p.suffix != ".onnx" and not p.is_file():
+        raise ModelError(f"detector {str(name)!r} is neither one of {', '.join(DETECTORS)} nor an .onnx file")
+    return p
+
+
+def weights_info(path: str | Path) -> str:
+    """``FILE (sha256 HEX)``: what a run's log and ``semnav doctor`` say of a model file."""
+    from perception.tfjs import sha256
+
+    return f"{path} (sha256 {sha256(path)})"
+
+
+def default_weights(detector: str | Path | None = None) -> tuple[Path, Path]:
     """Paths of the detector (ONNX) and PointNet weights the skills load.
 
-    The shipped ones (``perception/weights``), unless ``$SEMNAV_DETECTOR`` names another
-    detector (ours, or a user's Ultralytics YOLO-seg ``.onnx`` export for a real robot)
-    or ``$SEMNAV_POINTNET`` another PointNet file.
+    ``detector`` is a name of :data:`DETECTORS` or an ``.onnx`` path (default
+    :data:`SIM_DETECTOR`); ``$SEMNAV_DETECTOR`` overrides it (ours, or a user's Ultralytics
+    YOLO-seg ``.onnx`` export) and ``$SEMNAV_POINTNET`` the PointNet file.
     """
     root = resources.files("perception") / "weights"
-    det = os.environ.get("SEMNAV_DETECTOR") or str(root / "detector.onnx")
+    det = os.environ.get("SEMNAV_DETECTOR") or str(detector_file(detector or SIM_DETECTOR))
     pn = os.environ.get("SEMNAV_POINTNET") or str(root / "pointnet.pt")
     for what, path in (("SEMNAV_DETECTOR", det), ("SEMNAV_POINTNET", pn)):
         if not Path(path).is_file():
@@ -171,16 +201,17 @@ class Perception:
         self.params = params or PerceptionParams()
 
     @classmethod
-    def load_default(cls, params: PerceptionParams | None = None) -> Perception:
-        """The pipeline with the weights shipped in ``perception/weights``."""
-        from perception.onnx_runtime import OnnxDetector
+    def load_default(cls, params: PerceptionParams | None = None, detector: str | Path | None = None) -> Perception:
+        """The pipeline with the shipped weights (``detector``: a name or file, see :func:`default_weights`)."""
+        from perception.onnx_runtime import load_detector
 
         p = params or PerceptionParams()
-        det_path, pn_path = default_weights()
+        det_path, pn_path = default_weights(detector)
+        log.info("perception: detector %s; PointNet %s", weights_info(det_path), weights_info(pn_path))
         import torch
 
         torch.set_num_threads(p.threads)
-        return cls(OnnxDetector(det_path, conf_thr=p.conf_thr, threads=p.threads), PointNetSegmenter.load(pn_path), p)
+        return cls(load_detector(det_path, conf_thr=p.conf_thr, threads=p.threads), PointNetSegmenter.load(pn_path), p)
 
     @classmethod
     def from_files(
@@ -188,12 +219,12 @@ class Perception:
     ) -> Perception:
         """The pipeline with a user's detector (ours as ``.pt``/``.onnx``, or an Ultralytics YOLO-seg ``.onnx``)."""
         from perception.detector import TorchDetector
-        from perception.onnx_runtime import OnnxDetector
+        from perception.onnx_runtime import load_detector
 
         p = params or PerceptionParams()
         dp = Path(detector_path)
         det: Detector = (
-            OnnxDetector(dp, conf_thr=p.conf_thr, threads=p.threads)
+            load_detector(dp, conf_thr=p.conf_thr, threads=p.threads)
             if dp.suffix == ".onnx"
             else TorchDetector.load(dp, conf_thr=p.conf_thr)
         )

@@ -20,6 +20,8 @@ class Detection:
         confidence: score in [0, 1].
         box_xyxy: (4,) float pixels of the full-resolution image (x0, y0, x1, y1).
         mask: (H, W) bool, full resolution.
+        mask_from_box: the detector gives boxes only (CenterNet, NanoDet) and ``mask`` is the
+            filled box; fusion then compares boxes, not pixels (:func:`perception.fusion.fuse`).
     """
 
     class_id: int
@@ -27,6 +29,7 @@ class Detection:
     confidence: float
     box_xyxy: NDArray[np.float64]
     mask: NDArray[np.bool_]
+    mask_from_box: bool = False
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -175,3 +175,40 @@ def test_the_visible_width_ignores_points_spread_along_the_view_ray() -> None:
     assert 0.3 < w < 0.42  # 0.4 m wide; the wall 2.5 m behind would make the 3-D spread 2.5 m
     full = np.percentile(np.vstack([obj, wall]), 95, axis=0) - np.percentile(np.vstack([obj, wall]), 5, axis=0)
     assert full.max() > 2.0
+
+
+def box_det(r0: int, r1: int, c0: int, c1: int, label: str = "chair", cid: int = 56) -> Detection:
+    """A box detector's detection (CenterNet, NanoDet): its mask is the filled box."""
+    return Detection(cid, label, 0.9, np.array([c0, r0, c1, r1], float), rect(r0, r1, c0, c1), mask_from_box=True)
+
+
+def test_a_box_matches_the_region_whose_extent_it_covers_not_by_pixels() -> None:
+    depth = np.full((48, 64), 3.0, np.float32)
+    ring = rect(10, 30, 20, 40) & ~rect(14, 26, 24, 36)  # a chair seen through: few pixels, full extent
+    depth[ring] = 2.0
+    d = box_det(10, 30, 20, 40)
+    # by pixels the ring fills too little of the box to pass tau (IoU 0.64) ...
+    assert mask_iou(d.mask, ring) < 0.8
+    (m,) = fuse([d], [Region(ring, 30, 0.9)], depth, K, tau=0.8)
+    # ... by extent it is the box: IoU 1, and the points are the region's inside the box
+    assert m.iou == pytest.approx(1.0) and m.p_camera[2] == pytest.approx(2.0)
+    # a box twice the object's size fails tau
+    assert fuse([box_det(10, 30, 10, 50)], [Region(ring, 30, 0.9)], depth, K, tau=0.8) == []
+
+
+def test_pieces_inside_a_box_are_joined() -> None:
+    depth = np.full((48, 64), 3.0, np.float32)
+    back, seat = rect(10, 24, 20, 40), rect(24, 40, 20, 40)
+    depth[back | seat] = 2.0
+    regions = [Region(back, 10, 0.9), Region(rect(0, 48, 44, 64), 50, 0.9), Region(seat, 12, 0.9)]
+    assert fuse([box_det(10, 40, 20, 40)], regions, depth, K, tau=0.8, join_inside=None) == []
+    (m,) = fuse([box_det(10, 40, 20, 40)], regions, depth, K, tau=0.8)
+    assert m.iou == pytest.approx(1.0) and set(m.joined) == {0, 2}
+
+
+def test_mask_and_box_detections_fuse_in_one_frame() -> None:
+    depth = np.full((48, 64), 3.0, np.float32)
+    a, b = rect(5, 20, 5, 20), rect(25, 45, 30, 60)
+    depth[a | b] = 2.0
+    out = fuse([det(a), box_det(25, 45, 30, 60, "tv", 62)], [Region(a, 10, 0.9), Region(b, 10, 0.9)], depth, K)
+    assert [m.detection.label for m in out] == ["chair", "tv"] and [m.region_index for m in out] == [0, 1]
