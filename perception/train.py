@@ -7,11 +7,13 @@ run on the same machine with the same thread count reproduces the shipped weight
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +35,8 @@ __all__ = [
     "TrainReport",
     "detector_targets",
     "train_detector",
+    "train_pretrained",
+    "centernet_targets",
     "resolve_device",
     "pointnet_targets",
     "train_pointnet",
@@ -530,3 +534,178 @@ def train_pointnet(
     model.eval()
     PointNetSegmenter(model, cfg).save(out_path)
     return TrainReport(step, time.monotonic() - t0, float(ema or 0.0), step * batch)
+
+
+def _gaussian_radius(h: float, w: float, min_overlap: float = 0.7) -> float:
+    """CenterNet's heat-map radius for a box of ``h`` x ``w`` cells (Law & Deng, CornerNet, corrected form)."""
+    a1, b1, c1 = 1.0, h + w, w * h * (1 - min_overlap) / (1 + min_overlap)
+    r1 = (b1 + math.sqrt(b1**2 - 4 * a1 * c1)) / 2
+    a2, b2, c2 = 4.0, 2 * (h + w), (1 - min_overlap) * w * h
+    r2 = (b2 + math.sqrt(b2**2 - 4 * a2 * c2)) / 2
+    a3, b3, c3 = 4 * min_overlap, -2 * min_overlap * (h + w), (min_overlap - 1) * w * h
+    r3 = (b3 + math.sqrt(b3**2 - 4 * a3 * c3)) / 2
+    return max(0.0, min(r1, r2, r3))
+
+
+def centernet_targets(
+    boxes: NDArray[np.float32], cls: NDArray[np.int64], grid: int, stride: float, n_classes: int = 80
+) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
+    """Heat map (grid, grid, C), box targets (grid, grid, 4: x0 y0 x1 y1 input pixels) and box weights (grid, grid).
+
+    Each box puts a Gaussian peak (CenterNet's radius) on its class's map at its centre
+    cell; the cells under the Gaussian regress the box, weighted by the Gaussian (TTFNet),
+    smaller boxes winning where two overlap.
+    """
+    heat = np.zeros((grid, grid, n_classes), np.float32)
+    tgt = np.zeros((grid, grid, 4), np.float32)
+    wgt = np.zeros((grid, grid), np.float32)
+    order = np.argsort(-((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]))) if len(boxes) else []
+    yy, xx = np.mgrid[0:grid, 0:grid].astype(np.float32)
+    for k in order:  # largest first, so smaller boxes overwrite the regression targets
+        x0, y0, x1, y1 = boxes[k] / stride
+        h, w = y1 - y0, x1 - x0
+        if h <= 0 or w <= 0:
+            continue
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        ix, iy = int(np.clip(cx, 0, grid - 1)), int(np.clip(cy, 0, grid - 1))
+        r = max(0.0, _gaussian_radius(h, w))
+        sig = max((2 * int(r) + 1) / 6.0, 0.5)
+        g = np.exp(-((xx - ix) ** 2 + (yy - iy) ** 2) / (2 * sig * sig)).astype(np.float32)
+        g[g < 1e-3] = 0
+        c = int(cls[k])
+        heat[:, :, c] = np.maximum(heat[:, :, c], g)
+        m = g > 0.05
+        tgt[m] = boxes[k]
+        wgt[m] = g[m]
+    return heat, tgt, wgt
+
+
+def backbone_parameters(model: Any) -> list[Any]:
+    """The parameters of a converted CenterNet's MobileNetV3 backbone (its graph node names say which)."""
+    graph = model.graph
+    keys = {key for name, key in graph._keys.items() if "MobilenetV3" in name}
+    return [p for k, p in graph._params.items() if k in keys]
+
+
+def train_pretrained(
+    cache: dict[str, NDArray],
+    out_path: Path,
+    minutes: float = 30.0,
+    seed: int = 0,
+    batch: int = 8,
+    lr: float = 1e-3,
+    init: str = "centernet",
+    source: Path | None = None,
+    progress: Progress | None = None,
+    zoom: float = 1.6,
+    device: str = "cpu",
+    steps: int | None = None,
+    heads_only: bool = True,
+    prefetch: int = 3,
+    size: int | None = None,
+) -> TrainReport:
+    """Fine-tune the COCO-pretrained CenterNet on rendered frames; writes an ONNX file for :class:`BoxDetector`.
+
+    ``source`` is the TF.js model (``centernet.json`` or its folder). Frames are letterboxed
+    into the network's 512 x 512 input as at run time. Loss: CenterNet's penalty-reduced
+    focal loss on the class heat map and TTFNet's Gaussian-weighted GIoU on the boxes.
+    ``heads_only`` keeps the MobileNetV3 backbone's weights fixed; ``size`` is the square
+    input side (default the graph's 512; the network is fully convolutional). Same schedule
+    and augmentation as :func:`train_detector`.
+    """
+    import time
+
+    import torch
+
+    from perception.pretrained import SPECS, _shard_names, letterbox, source_metadata, wrap_graph, write_onnx
+    from perception.tfjs import TfjsGraph, load_graph
+
+    if init != "centernet":
+        raise InputError(f"fine-tuning is implemented for CenterNet ('pretrained:centernet'), not {init!r}")
+    if source is None:
+        raise InputError("fine-tuning needs the TF.js CenterNet files (centernet.json + .bin)")
+    if steps is not None and steps < 1:
+        raise ValueError(f"steps must be at least 1, got {steps}")
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    spec = SPECS["centernet"] if size is None else replace(SPECS["centernet"], size=int(size))
+    if spec.size % 32 or not 64 <= spec.size <= 1024:
+        raise InputError(f"the input size must be a multiple of 32 in 64..1024, got {spec.size}")
+    graph = load_graph(source)
+    model = wrap_graph(TfjsGraph(graph, outputs=spec.outputs, trainable=True), spec)
+    dev = torch.device(device)
+    model.to(dev).train()
+    params = list(model.parameters())
+    if heads_only:
+        frozen = {id(p) for p in backbone_parameters(model)}
+        for p in params:
+            p.requires_grad_(id(p) not in frozen)
+        params = [p for p in params if id(p) not in frozen]
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
+    colors, inst, classes = cache["color"], cache["instance"], cache["classes"]
+    n = len(colors)
+    S, grid = spec.size, spec.size // 4
+    targets = [detector_targets(inst[i], classes[i]) for i in range(n)]
+    batches = _Prefetch(_detector_batches(colors, targets, rng, batch, zoom), prefetch)
+    t0 = time.monotonic()
+    budget = minutes * 60.0
+    step, seen, ema = 0, 0, None
+    yy, xx = torch.meshgrid(torch.arange(grid, device=dev).float() * 4, torch.arange(grid, device=dev).float() * 4,
+                            indexing="ij")
+    try:
+        while True:
+            elapsed = (time.monotonic() - t0) / budget
+            if elapsed >= 1.0 or (steps is not None and step >= steps):
+                break
+            frac = min(step / steps if steps is not None else elapsed, 1.0)
+            for g in opt.param_groups:
+                g["lr"] = lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * frac))) * min(1.0, (step + 1) / 30)
+            imgs, tgts = batches.next()
+            xs, heats, boxes_t, wts = [], [], [], []
+            for img, (b, c, _m) in zip(imgs, tgts, strict=True):
+                lb, inv = letterbox(img, S)
+                xs.append(lb)
+                h, t, w = centernet_targets(b / inv, c, grid, 4.0)
+                heats.append(h)
+                boxes_t.append(t)
+                wts.append(w)
+            x = (torch.from_numpy(np.stack(xs)).to(dev).float() / 255.0).permute(0, 3, 1, 2)
+            heat_t = torch.from_numpy(np.stack(heats)).to(dev)
+            box_t = torch.from_numpy(np.stack(boxes_t)).to(dev)
+            w_t = torch.from_numpy(np.stack(wts)).to(dev)
+            heat, ltrb = model(x)
+            p = heat.clamp(1e-4, 1 - 1e-4)
+            pos = heat_t.eq(1.0).float()
+            npos = pos.sum().clamp(min=1.0)
+            focal = -(pos * (1 - p) ** 2 * torch.log(p)
+                      + (1 - pos) * (1 - heat_t) ** 4 * p**2 * torch.log(1 - p)).sum() / npos
+            pred = torch.stack([xx - ltrb[..., 0], yy - ltrb[..., 1], xx + ltrb[..., 2], yy + ltrb[..., 3]], -1)
+            m = w_t > 0
+            if m.any():
+                giou, _ = _giou(pred[m], box_t[m])
+                box_l = ((1 - giou) * w_t[m]).sum() / w_t[m].sum().clamp(min=1e-6)
+            else:
+                box_l = torch.zeros((), device=dev)
+            loss = focal + 5.0 * box_l
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, 10.0)
+            opt.step()
+            step += 1
+            seen += batch
+            lv = float(loss.detach())
+            ema = lv if ema is None else 0.95 * ema + 0.05 * lv
+            if progress is not None:
+                done = step / steps if steps is not None else (time.monotonic() - t0) / budget
+                progress(step, min(done, 1.0), f"loss {ema:.3f}")
+    finally:
+        batches.close()
+    model.to("cpu").eval()
+    files = [graph.path] + sorted({graph.path.parent / p for p in _shard_names(graph.path)})
+    meta = source_metadata(spec, files)
+    meta["semnav_finetune"] = json.dumps({"size": spec.size, "steps": step, "images": seen, "batch": batch, "lr": lr,
+                                          "seed": seed,
+                                          "heads_only": heads_only, "seconds": round(time.monotonic() - t0)})
+    write_onnx(model, spec, out_path, meta)
+    return TrainReport(step, time.monotonic() - t0, float(ema or 0.0), seen)
+

@@ -172,6 +172,17 @@ class AudioConfig(_Model):
     speaker: SpeakerConfig = SpeakerConfig()
 
 
+class PerceptionConfig(_Model):
+    """Which detector perception runs on this robot's camera.
+
+    A name of ``perception.pipeline.DETECTORS`` ("centernet": COCO-pretrained, the real
+    camera's default; "nanodet"; "centernet-sim" and "yoloseg": trained on renders) or an
+    ``.onnx`` file (relative paths from the ``robot.yaml``'s folder).
+    """
+
+    detector: str = "centernet"
+
+
 class RobotConfig(_Model):
     """A whole ``robot.yaml``."""
 
@@ -183,6 +194,7 @@ class RobotConfig(_Model):
     safety: SafetyConfig = SafetyConfig()
     camera: CameraConfig | None = CameraConfig()
     audio: AudioConfig = AudioConfig()
+    perception: PerceptionConfig = PerceptionConfig()
 
     def velocity_limits(self) -> Any:
         from robot.interface import VelocityLimits
@@ -283,6 +295,10 @@ def parse_robot_config(text: str, source: str = "<robot.yaml>", base_dir: Path |
                 updates[field] = (base_dir / p).resolve()
         if updates:
             cfg = cfg.model_copy(update={"camera": cam.model_copy(update=updates)})
+    det = cfg.perception.detector
+    if base_dir is not None and det.endswith(".onnx") and not Path(det).is_absolute():
+        cfg = cfg.model_copy(update={"perception": cfg.perception.model_copy(
+            update={"detector": str((base_dir / det).resolve())})})
     return cfg
 
 

@@ -237,5 +237,18 @@ def run_checks(path: str | Path, *, connect: bool = False) -> list[Check]:
     checks.append(check_dialout())
     checks.extend(check_serial(config.serial.port, connect=connect))
     checks.extend(check_camera(config))
+    checks.append(check_detector(config))
     checks.extend(check_audio(config))
     return checks
+
+
+def check_detector(config: RobotConfig) -> Check:
+    """Which detector weights perception will load for this robot (file and SHA-256)."""
+    try:
+        from perception.pipeline import default_weights, weights_info
+
+        det, _ = default_weights(config.perception.detector)
+    except SemnavError as exc:
+        return Check("perception detector", Status.FAIL, str(exc),
+                     "set perception.detector to centernet, nanodet, centernet-sim, yoloseg or an .onnx file")
+    return Check("perception detector", Status.OK, f"{config.perception.detector}: {weights_info(det)}")

@@ -184,9 +184,10 @@ def prepare(args: argparse.Namespace, services: Any, *, model_cache: dict[str, A
     touring = Path(tree).stem == "mapping_tour"
     services.config.update(world=args.world, seed=args.seed, touring=touring)
     if args.robot:
-        from robot.config import load_robot
+        from robot.config import load_robot, load_robot_config
 
         services.robot = load_robot(args.robot, services.clock)
+        services.config["detector"] = load_robot_config(args.robot).perception.detector
         services.config["initial_pose"] = Pose2D(*args.start) if getattr(args, "start", None) else None
         services.config["maps_dir"] = args.maps or "maps"
         maps = MapFiles(Path(services.config["maps_dir"]), Path(args.robot).stem)
@@ -265,12 +266,13 @@ def register_factories(services: Any, maps: MapFiles, *, touring: bool, model_ca
 
         return TextToSpeech(speak_aloud=not services.clock.is_simulated)
 
-    def perception(_: Any) -> Any:
+    def perception(s: Any) -> Any:
         from perception.pipeline import Perception, PerceptionParams
 
-        return _cached(cache, "perception", lambda: Perception.load_default(
+        detector = s.config.get("detector")  # robot.yaml's perception.detector; None: the simulated camera's
+        return _cached(cache, f"perception:{detector}", lambda: Perception.load_default(
             PerceptionParams(tau=FUSION_TAU, depth_fallback=FUSION_FALLBACK,
-                             fallback_min_confidence=FUSION_FALLBACK_MIN_CONFIDENCE)))
+                             fallback_min_confidence=FUSION_FALLBACK_MIN_CONFIDENCE), detector=detector))
 
     def semantic_map(s: Any) -> Any:
         from mapping.semantic import SemanticMap

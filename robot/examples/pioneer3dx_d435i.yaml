@@ -68,3 +68,6 @@ audio:
     voice: null
     rate_wpm: 170
     volume: 1.0
+
+perception:
+  detector: centernet         # COCO-pretrained (shipped); or nanodet, centernet-sim, yoloseg, or a path to an .onnx

@@ -110,3 +110,35 @@ def test_an_error_while_making_batches_reaches_the_training_loop() -> None:
             ahead.next()
     finally:
         ahead.close()
+
+
+def test_centernet_targets_peak_at_the_box_centre_and_regress_its_box() -> None:
+    from perception.train import centernet_targets
+
+    boxes = np.array([[40.0, 40.0, 104.0, 72.0]], np.float32)  # 64 x 32 input pixels, centre (72, 56)
+    heat, tgt, wgt = centernet_targets(boxes, np.array([62]), grid=32, stride=4.0)
+    assert heat.shape == (32, 32, 80) and heat[14, 18, 62] == 1.0 and heat[..., :62].max() == 0.0
+    assert np.count_nonzero(heat == 1.0) == 1
+    assert (tgt[14, 18] == boxes[0]).all() and wgt[14, 18] == 1.0 and wgt[0, 0] == 0.0
+
+
+def test_a_pretrained_centernet_fine_tunes_and_exports(frames: dict[str, np.ndarray], tmp_path: Path,
+                                                       shared_dir: Path) -> None:
+    """A tiny run (2 steps at a 64-pixel input) through the whole path: graph, loss, heads-only steps, ONNX."""
+    import json
+
+    from perception.pretrained import BoxDetector
+    from perception.train import train_pretrained
+
+    out = tmp_path / "ft.onnx"
+    rep = train_pretrained(frames, out, minutes=5, steps=2, batch=1, size=64, seed=3,
+                           source=shared_dir / "models" / "human-models" / "centernet.json")
+    assert rep.steps == 2 and np.isfinite(rep.final_loss)
+    det = BoxDetector(out, conf_thr=0.05)
+    assert det.kind == "centernet" and det.size == 64
+    meta = det.session.get_modelmeta().custom_metadata_map
+    assert json.loads(meta["semnav_finetune"])["heads_only"] is True
+    assert isinstance(det.detect(frames["color"][0]), list)
+    with pytest.raises(InputError, match="multiple of 32"):
+        train_pretrained(frames, out, steps=1, size=100, source=shared_dir / "models" / "human-models" /
+                         "centernet.json")

@@ -94,3 +94,16 @@ def test_robot_drive_moves_the_fake_robot_and_reports(tmp_path: Path) -> None:
         assert "connected to Pioneer p3dx-sh 'FakePioneer'" in proc.stdout
         assert "stopped. battery 12.6 V" in proc.stdout
         assert fake.state.x_mm > 100.0  # it really drove (x from the controller's own integration)
+
+
+def test_doctor_says_which_detector_weights_perception_loads(tmp_path: Path) -> None:
+    from perception.tfjs import sha256
+
+    base = (f"serial: {{port: {tmp_path / 'ttyUSB7'}}}\ncamera: null\n"
+            "audio: {microphone: null, speaker: {engine: log}}\n")
+    checks = {c.name: c for c in run_checks(write(tmp_path, base))}
+    det = checks["perception detector"]
+    shipped = Path(__file__).resolve().parents[2] / "perception" / "weights" / "centernet.onnx"
+    assert det.status is Status.OK and "centernet.onnx" in det.detail and sha256(shipped) in det.detail
+    checks = {c.name: c for c in run_checks(write(tmp_path, base + "perception: {detector: nope}\n"))}
+    assert checks["perception detector"].status is Status.FAIL and "centernet" in checks["perception detector"].fix

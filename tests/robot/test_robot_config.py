@@ -83,3 +83,12 @@ def test_schema_comes_from_the_models() -> None:
     schema = robot_config_schema()
     assert "serial" in schema["required"] and schema["additionalProperties"] is False
     assert "SafetyConfig" in schema["$defs"]
+
+
+def test_the_detector_is_chosen_in_robot_yaml(tmp_path: Path) -> None:
+    assert load_robot_config(example_config_path()).perception.detector == "centernet"  # COCO-pretrained
+    (tmp_path / "models").mkdir()
+    p = write(tmp_path, "serial: {port: /dev/ttyUSB0}\nperception: {detector: models/mine.onnx}\n")
+    assert load_robot_config(p).perception.detector == str((tmp_path / "models" / "mine.onnx").resolve())
+    with pytest.raises(ConfigError, match=r"robot.yaml:2:.*perception.detectr"):
+        load_robot_config(write(tmp_path, "serial: {port: /dev/ttyUSB0}\nperception: {detectr: x}\n"))
