@@ -16,7 +16,9 @@ FALSE_TV = (0.05, 2.2)  # bare wall between the bookshelf and the clock: no tv t
 
 
 def test_a_wrong_entry_is_forgotten_on_arrival_and_the_next_one_is_reached(mission: Any, apartment: Any) -> None:
-    m = mission("Hi robot, can you take me to the tv?", WEST_ROOM)
+    # "television", not "tv": whisper's reading of espeak's short "the tv" depends on the CPU ("nothing, wee"
+    # then a repeat on one, "the team we" -> bus on another); this test is about D's candidates, not speech
+    m = mission("Hi robot, can you take me to the television?", WEST_ROOM)
     table = m.services.get("semantic_map")
     true_tv = table.query("tv")
     for k in range(true_tv.n_observations // 2):  # a false detection seen half as often, nearer to the robot
@@ -35,7 +37,6 @@ def test_a_wrong_entry_is_forgotten_on_arrival_and_the_next_one_is_reached(missi
     assert all(math.dist(e.xy, FALSE_TV) > 0.5 for e in table.entries("tv", include_tentative=True))
     # the real tv stands above the camera's view at its goal pose: nothing contradicts D there
     assert "not in view from here" in m.history[confirmed]["verify_object"][1]
-    # (whisper first hears espeak's "the tv" as "nothing, wee" and the robot asks again)
     assert m.said()[-3:] == ["Found it! Please follow me.", "That was not it. I know another tv, please follow me.",
                              "Here is the tv."]
     space = GroundTruthSpace(ground_truth_grid(apartment), 0.26)
