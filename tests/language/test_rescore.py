@@ -6,6 +6,8 @@ development seed of :func:`language.evaluate.spoken_dev_set`), never from the ev
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -65,9 +67,12 @@ def test_phonemes_find_the_object_phrases_that_sound_alike(rescorer: SlotRescore
 
 
 def test_rescoring_recovers_a_misheard_object(whisper, voice, classifier, rescorer: SlotRescorer) -> None:
-    # a development command (seed 100): whisper hears "butter knife" in this voice as "buggered eye"
-    heard = _hear(whisper, voice, "hey robot, where's my butter knife", "en-us+m3", 188, 30)
-    assert "knife" not in heard.text.lower()
+    # a development command (seed 100): whisper hears "butter knife" in this voice as "buggered eye" on the
+    # CPUs tried, but its words can differ on another; that reading is given here, and rescored against
+    # the real audio's encoding
+    spoken = _hear(whisper, voice, "hey robot, where's my butter knife", "en-us+m3", 188, 30)
+    misheard = "Hey robot, where's my buggered eye?"
+    heard = dataclasses.replace(spoken, text=misheard, alternatives=((misheard, spoken.confidence),))
     assert classifier.classify(heard.text).label != "knife"
     assert heard.acoustics is not None and heard.acoustics.frames > 0
     out = rescorer.rescore(heard)
