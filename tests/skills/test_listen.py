@@ -101,10 +101,27 @@ def test_a_tree_must_declare_the_alternatives_key() -> None:
 RESCORE_TREE = NBEST_TREE.replace("alternatives: 3}}", "alternatives: 3, rescore: true, rescore_margin: 5.0}}")
 
 
+class _Hears:
+    """The real recogniser, except that what it hears in speech is ``text``: the transcript keeps the
+    engine's confidence, timings and acoustics (what rescoring scores against) with its words replaced."""
+
+    def __init__(self, engine: Any, text: str) -> None:
+        self.engine, self.text, self.type_name = engine, text, engine.type_name
+
+    def transcribe(self, audio: np.ndarray, rate: int) -> Any:
+        import dataclasses
+
+        heard = self.engine.transcribe(audio, rate)
+        if not heard.text.strip():
+            return heard
+        return dataclasses.replace(heard, text=self.text, alternatives=((self.text, heard.confidence),))
+
+
 def test_listen_rescores_a_misheard_object(model_cache: dict[str, Any], sim_services: Any, start_tree: Any) -> None:
-    """A development command (training template and voice): whisper hears "Laura" for "lorry";
-    rescored (with a wider margin than the default: the "lorry" reading is 4.5 nats less likely),
-    the transcript names the truck and classify_intent reads it."""
+    """A development command (training template and voice): whisper hears "Laura" for "lorry" on the
+    CPUs tried (its words can differ on another, so that reading is given); rescored (with a wider
+    margin than the default: the "lorry" reading was 4.5 nats less likely), the transcript names the
+    truck and classify_intent reads it."""
     from language.intent import IntentClassifier
 
     services = sim_services()
@@ -112,11 +129,12 @@ def test_listen_rescores_a_misheard_object(model_cache: dict[str, Any], sim_serv
     services.robot = robot
     commander = Commander(robot.microphone, np.random.default_rng(2), voices=("en-gb-scotland",), rate_wpm=(150, 150))
     services.config["utterance"] = commander.say("I need my lorry thanks", round(0.5 * NS_PER_S))
-    services.factories["stt"] = lambda s: model_cache.setdefault("stt_nbest3", create_stt("whisper", alternatives=3))
+    whisper = model_cache.setdefault("stt_nbest3", create_stt("whisper", alternatives=3))
+    services.factories["stt"] = lambda s: _Hears(whisper, "I need my Laura thanks.")
     services.factories["intent"] = lambda s: model_cache.setdefault("intent", IntentClassifier.load())
     run = start_tree(RESCORE_TREE, services)
     assert run.run(10.0).value == "SUCCESS"
     heard = services.telemetry.on("/speech/heard")
-    assert heard and heard[0].rescored_from is not None and "lorry" not in heard[0].rescored_from.lower()
+    assert heard and heard[0].rescored_from == "I need my Laura thanks."
     assert "lorry" in run.bb("heard").lower() and run.bb("heard_alternatives") == [run.bb("heard")]
     assert run.bb("target_label") == "truck"
