@@ -81,7 +81,7 @@ def test_rescoring_recovers_a_misheard_object(whisper, voice, classifier, rescor
     assert out.base is not None and out.base.label != "knife"
     assert out.deficit is not None and out.deficit <= rescorer.margin
     assert 2 <= out.candidates <= rescorer.max_texts
-    assert 0.0 < out.cost_s < 2.0
+    assert out.cost_s > 0.0  # the rescoring ran (its speed is measured in bench/bench_language.py)
     assert out.as_dict()["label"] == "knife"
     # the same texts scored again give the same log-probabilities (forced decoding repeats)
     texts = [heard.text, out.text]
