@@ -300,7 +300,8 @@ def main() -> None:
     ap.add_argument("--only-throughput", action="store_true", help="only the throughput figures")
     ap.add_argument("--worlds", nargs="+", default=list(WORLDS), choices=[*WORLDS, "apartment"],
                     help="worlds to measure (default: the two AWS worlds; 'apartment' is the built-in one)")
-    ap.add_argument("--detector", type=Path, default=None, help="detector .onnx to measure (default: shipped)")
+    ap.add_argument("--detector", type=Path, nargs="+", default=None,
+                    help="detector .onnx file(s) to measure on the same views (default: the simulated camera's)")
     args = ap.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
     import torch
@@ -319,9 +320,10 @@ def main() -> None:
         f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} CPUs, torch/onnxruntime threads {args.threads}"
     )
-    det_path = args.detector or default_weights()[0]
-    perc = (Perception.from_files(det_path, default_weights()[1], PerceptionParams(threads=args.threads))
-            if args.detector else Perception.load_default(PerceptionParams(threads=args.threads)))
+    det_paths = args.detector or [default_weights()[0]]
+    percs = [Perception.from_files(d, default_weights()[1], PerceptionParams(threads=args.threads))
+             for d in det_paths]
+    perc = percs[0]
     cam = CameraConfig()
     args.png.mkdir(parents=True, exist_ok=True)
     taus = [0.5, 0.6, 0.7, 0.8, 0.9]
@@ -340,21 +342,23 @@ def main() -> None:
         all_frames += [v.frame for v in views[:10]]
         if args.only_throughput:
             continue
-        det = eval_detector(load_detector(det_path, conf_thr=0.05, threads=args.threads), views)
-        con.print(
-            f"[bold]{name}[/]: {len(views)} views, {det['gt_instances']} objects of {det['classes']} classes; "
-            f"box AP50 {det['box_ap50']:.3f}, mask AP50 {det['mask_ap50']:.3f}"
-        )
-        t = Table("tau", "precision", "recall", "matches", "pos. error (m)", title=f"{name}: fusion tau sweep")
-        for r in eval_fusion(perc, views, taus):
-            t.add_row(
-                f"{r['tau']:.1f}",
-                f"{r['precision']:.3f}",
-                f"{r['recall']:.3f}",
-                str(r["matches"]),
-                f"{r['pos_err_m']:.3f}",
+        for det_path, p_det in zip(det_paths, percs, strict=True):
+            det = eval_detector(load_detector(det_path, conf_thr=0.05, threads=args.threads), views)
+            con.print(
+                f"[bold]{name}[/] ({det_path.name}): {len(views)} views, {det['gt_instances']} objects of "
+                f"{det['classes']} classes; box AP50 {det['box_ap50']:.3f}, mask AP50 {det['mask_ap50']:.3f}"
             )
-        con.print(t)
+            t = Table("tau", "precision", "recall", "matches", "pos. error (m)",
+                      title=f"{name} ({det_path.name}): fusion tau sweep")
+            for r in eval_fusion(p_det, views, taus):
+                t.add_row(
+                    f"{r['tau']:.1f}",
+                    f"{r['precision']:.3f}",
+                    f"{r['recall']:.3f}",
+                    str(r["matches"]),
+                    f"{r['pos_err_m']:.3f}",
+                )
+            con.print(t)
         import cv2
 
         for k, v in enumerate(views[:4]):
@@ -373,16 +377,16 @@ def main() -> None:
             plot_score(world, m["score"], args.png / f"{name}_D.png")
     for th in sorted({1, args.threads}):
         torch.set_num_threads(th)
-        p_th = (Perception.from_files(det_path, default_weights()[1], PerceptionParams(threads=th))
-                if args.detector else Perception.load_default(PerceptionParams(threads=th)))
-        fps = throughput(p_th, all_frames)
-        fps_all = throughput_all_stages(p_th, all_frames)
-        n_det = np.mean([len(p_th.process_full(f).detections) for f in all_frames[:6]])
-        con.print(
-            f"throughput (detector + PointNet + fusion, 640x480 frames, {th} thread(s)): {fps:.1f} frames/s "
-            f"({n_det:.1f} detections per frame); {fps_all:.1f} frames/s with PointNet on every frame "
-            f"(load average {os.getloadavg()[0]:.1f})"
-        )
+        for det_path in det_paths:
+            p_th = Perception.from_files(det_path, default_weights()[1], PerceptionParams(threads=th))
+            fps = throughput(p_th, all_frames)
+            fps_all = throughput_all_stages(p_th, all_frames)
+            n_det = np.mean([len(p_th.process_full(f).detections) for f in all_frames[:6]])
+            con.print(
+                f"throughput of {det_path.name} (detector + PointNet + fusion, 640x480 frames, {th} thread(s)): "
+                f"{fps:.1f} frames/s ({n_det:.1f} detections per frame); {fps_all:.1f} frames/s with PointNet on "
+                f"every frame (load average {os.getloadavg()[0]:.1f})"
+            )
 
 
 if __name__ == "__main__":
