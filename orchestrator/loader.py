@@ -46,8 +46,9 @@ from orchestrator.spec import (
     TreeFileSpec,
     coerce,
 )
-from orchestrator.yamlmarks import Mark, MarkedDocument, YamlError, load_marked
+from orchestrator.yamlmarks import MAX_YAML_BYTES, Mark, MarkedDocument, YamlError, load_marked
 from semnav.errors import ConfigError
+from semnav.yamlsafe import read_text_limited
 
 __all__ = [
     "TreeIssue",
@@ -290,12 +291,15 @@ class _Resolver:
     # -- files -----------------------------------------------------------------------
     def read(self, path: Path, display: str, site: tuple[_File, YamlPath] | None) -> MarkedDocument | None:
         try:
-            text = path.read_text(encoding="utf-8")
+            text = read_text_limited(path, MAX_YAML_BYTES)  # regular files only, size checked before reading
         except FileNotFoundError:
             self._site_issue(site, display, f"file not found: {path}")
             return None
-        except (OSError, UnicodeDecodeError) as exc:
+        except OSError as exc:
             self._site_issue(site, display, f"cannot read {path}: {exc}")
+            return None
+        except ConfigError as exc:
+            self._site_issue(site, display, f"cannot read {exc}; expected a YAML tree file")
             return None
         return self.parse(text, display)
 

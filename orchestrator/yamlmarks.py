@@ -15,6 +15,8 @@ from typing import Any
 
 import yaml
 
+from semnav.yamlsafe import LimitedSafeLoader, YamlLimitError, yaml_error_position, yaml_error_problem
+
 __all__ = ["Mark", "MarkedDocument", "YamlError", "load_marked", "MAX_YAML_BYTES", "MAX_YAML_DEPTH"]
 
 MAX_YAML_BYTES = 1_000_000
@@ -74,65 +76,126 @@ def _mark(node: yaml.Node) -> Mark:
 def load_marked(text: str, *, max_depth: int = MAX_YAML_DEPTH) -> MarkedDocument:
     """Parse one YAML document safely into plain data with marks.
 
+    Depth and alias expansion are bounded while the document is composed
+    (:class:`semnav.yamlsafe.LimitedSafeLoader`), so no input ends in a
+    ``RecursionError`` or fills memory.
+
     Raises:
-        YamlError: syntax error, more than one document, duplicate key, a non-scalar
-            key, nesting deeper than ``max_depth``, or text over :data:`MAX_YAML_BYTES`.
+        YamlError: syntax error, a character YAML does not allow (NUL, ...), more than one
+            document, duplicate key, a non-scalar key, a scalar its tag cannot read
+            (``!!int abc``, ``2001-13-45``), nesting deeper than ``max_depth``, more than
+            :data:`MAX_YAML_NODES` nodes once aliases are expanded, or text over
+            :data:`MAX_YAML_BYTES`.
     """
     if len(text.encode("utf-8", errors="replace")) > MAX_YAML_BYTES:
         raise YamlError(f"file is larger than {MAX_YAML_BYTES} bytes; a tree file should be small")
-    loader = yaml.SafeLoader(text)
+    loader: LimitedSafeLoader | None = None
     try:
-        try:
-            root = loader.get_single_node()
-        except yaml.MarkedYAMLError as exc:
-            mark = exc.problem_mark or exc.context_mark
-            where = Mark(mark.line + 1, mark.column + 1) if mark else None
-            problem = exc.problem or str(exc)
-            context = f" ({exc.context})" if exc.context else ""
-            raise YamlError(f"invalid YAML: {problem}{context}", where) from None
-        except yaml.YAMLError as exc:
-            raise YamlError(f"invalid YAML: {exc}") from None
+        loader = LimitedSafeLoader(text, max_depth=max_depth, max_nodes=MAX_YAML_NODES)
+        root = loader.get_single_node()
         doc = MarkedDocument(data=None)
-        if root is None:
-            return doc
-        doc.data = _convert(loader, root, (), doc.marks, 0, max_depth, [0])
+        if root is not None:
+            doc.data = _Converter(loader, doc.marks, max_depth).convert(root, (), 0)
         return doc
+    except yaml.YAMLError as exc:
+        where = yaml_error_position(exc, text)
+        mark = Mark(*where) if where is not None else None
+        problem = yaml_error_problem(exc)
+        if isinstance(exc, YamlLimitError):
+            raise YamlError(problem, mark) from None
+        raise YamlError(f"invalid YAML: {problem}", mark) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
-def _convert(loader: yaml.SafeLoader, node: yaml.Node, path: Path, marks: dict[Path, Mark], depth: int,
-             max_depth: int, count: list[int]) -> Any:
-    count[0] += 1
-    if count[0] > MAX_YAML_NODES:
-        raise YamlError(f"more than {MAX_YAML_NODES} YAML nodes (aliases expanding?)", _mark(node), path)
-    if depth > max_depth:
-        raise YamlError(f"nesting is deeper than {max_depth} levels", _mark(node), path)
-    marks.setdefault(path, _mark(node))
-    expected = _PLAIN_TAGS.get(type(node))
-    if expected is not None and node.tag not in expected:
-        raise YamlError(f"the YAML tag {node.tag!r} is not allowed (plain data only: no Python objects)",
-                        _mark(node), path)
-    if isinstance(node, yaml.MappingNode):
-        loader.flatten_mapping(node)  # YAML merge keys (<<)
-        out: dict[str, Any] = {}
-        for key_node, value_node in node.value:
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+def _kind(node: yaml.Node) -> str:
+    if isinstance(node, yaml.ScalarNode):
+        return f"the scalar {node.value!r}"
+    return f"a {type(node).__name__.removesuffix('Node').lower()} tagged {node.tag!r}"
+
+
+class _Converter:
+    """Turns a composed node graph into plain data, recording marks by key path."""
+
+    def __init__(self, loader: LimitedSafeLoader, marks: dict[Path, Mark], max_depth: int) -> None:
+        self.loader = loader
+        self.marks = marks
+        self.max_depth = max_depth
+        self.count = 0
+        self._pairs: dict[int, list[tuple[str, yaml.Node, yaml.Node]]] = {}  # id(mapping) -> merged pairs
+
+    def convert(self, node: yaml.Node, path: Path, depth: int) -> Any:
+        self.count += 1
+        if self.count > MAX_YAML_NODES:
+            raise YamlError(f"more than {MAX_YAML_NODES} YAML nodes (aliases expanding?)", _mark(node), path)
+        if depth > self.max_depth:
+            raise YamlError(f"nesting is deeper than {self.max_depth} levels", _mark(node), path)
+        self.marks.setdefault(path, _mark(node))
+        expected = _PLAIN_TAGS.get(type(node))
+        if expected is not None and node.tag not in expected:
+            raise YamlError(f"the YAML tag {node.tag!r} is not allowed (plain data only: no Python objects)",
+                            _mark(node), path)
+        if isinstance(node, yaml.MappingNode):
+            out: dict[str, Any] = {}
+            for key, key_node, value_node in self.pairs(node, path):
+                self.marks[(*path, key)] = _mark(key_node)
+                out[key] = self.convert(value_node, (*path, key), depth + 1)
+            return out
+        if isinstance(node, yaml.SequenceNode):
+            return [self.convert(item, (*path, i), depth + 1) for i, item in enumerate(node.value)]
+        return self.scalar(node, path)
+
+    def scalar(self, node: yaml.Node, path: Path) -> Any:
+        try:
+            return self.loader.construct_object(node, deep=True)
+        except yaml.constructor.ConstructorError as exc:
+            raise YamlError(f"invalid YAML value: {exc.problem}", _mark(node), path) from None
+
+    def pairs(self, node: yaml.MappingNode, path: Path) -> list[tuple[str, yaml.Node, yaml.Node]]:
+        """The mapping's (key, key node, value node) after YAML merge keys (``<<``).
+
+        A key written twice is an error; a written key that overrides a merged one is
+        not (that is what ``<<`` is for). Computed once per node: an alias to the same
+        mapping reuses it.
+        """
+        done = self._pairs.get(id(node))
+        if done is not None:
+            return done
+        own: dict[str, yaml.Node] = {}
+        for key_node, _ in node.value:
             if not isinstance(key_node, yaml.ScalarNode):
                 raise YamlError("a mapping key must be a plain scalar", _mark(key_node), path)
-            key = loader.construct_object(key_node)
-            if not isinstance(key, str | int | float | bool) or key is None:
-                raise YamlError(f"mapping key {key!r} must be a string", _mark(key_node), path)
-            key = str(key)
-            if key in out:
-                raise YamlError(f"duplicate key '{key}' (first at line {marks[(*path, key)].line})",
+            if key_node.tag == _MERGE_TAG:
+                continue
+            key = self.key(key_node, path)
+            if key in own:
+                raise YamlError(f"duplicate key '{key}' (first at line {_mark(own[key]).line})",
                                 _mark(key_node), path)
-            marks[(*path, key)] = _mark(key_node)
-            out[key] = _convert(loader, value_node, (*path, key), marks, depth + 1, max_depth, count)
-        return out
-    if isinstance(node, yaml.SequenceNode):
-        return [_convert(loader, item, (*path, i), marks, depth + 1, max_depth, count)
-                for i, item in enumerate(node.value)]
-    try:
-        return loader.construct_object(node, deep=True)
-    except yaml.constructor.ConstructorError as exc:
-        raise YamlError(f"invalid YAML value: {exc.problem}", _mark(node), path) from None
+            own[key] = key_node
+        chosen: dict[str, tuple[yaml.Node, yaml.Node]] = {}
+        for key_node, value_node in node.value:
+            if key_node.tag != _MERGE_TAG:
+                continue
+            sources = value_node.value if isinstance(value_node, yaml.SequenceNode) else [value_node]
+            for source in reversed(sources):  # the first mapping listed wins, as in PyYAML
+                if not isinstance(source, yaml.MappingNode) or source.tag not in _PLAIN_TAGS[yaml.MappingNode]:
+                    raise YamlError(f"'<<' (merge) expects a mapping or a list of mappings, got {_kind(source)}",
+                                    _mark(source), path)
+                for key, kn, vn in self.pairs(source, path):
+                    chosen[key] = (kn, vn)
+        for key_node, value_node in node.value:  # written keys override merged ones
+            if key_node.tag != _MERGE_TAG:
+                chosen[self.key(key_node, path)] = (key_node, value_node)
+        done = [(k, kn, vn) for k, (kn, vn) in chosen.items()]
+        self._pairs[id(node)] = done
+        return done
+
+    def key(self, key_node: yaml.ScalarNode, path: Path) -> str:
+        key = self.scalar(key_node, path)
+        if not isinstance(key, str | int | float | bool) or key is None:
+            raise YamlError(f"mapping key {key!r} must be a string", _mark(key_node), path)
+        return str(key)

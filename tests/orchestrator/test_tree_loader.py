@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import textwrap
 from pathlib import Path
 
@@ -62,6 +65,80 @@ def test_alias_bombs_are_bounded(registry: SkillRegistry) -> None:
         lines.append(f"a{i}: &a{i} [{', '.join([prev] * 10)}]")
     text = "\n".join(lines) + "\nname: t\nroot: {type: success}\n"
     assert "more than 200000 YAML nodes" in one_issue(text, registry)
+
+
+@pytest.mark.parametrize(("value", "expected"), [
+    ("2001-13-45", r"<inline>:2:14: description: invalid YAML value: cannot read '2001-13-45' as !!timestamp "
+                   r"\(month must be in 1..12\): expected a date"),
+    ("!!int abc", r"<inline>:2:14: description: .*cannot read 'abc' as !!int: expected an integer"),
+    ("!!int ''", r"<inline>:2:14: description: .*cannot read '' as !!int: expected an integer"),
+    ("!!timestamp x", r"<inline>:2:14: description: .*cannot read 'x' as !!timestamp: expected a date"),
+    ("!!bool maybe", r"<inline>:2:14: description: .*cannot read 'maybe' as !!bool: expected true or false"),
+    ("!!float abc", r"<inline>:2:14: description: .*cannot read 'abc' as !!float: expected a number"),
+    ("{<<: 5}", r"<inline>:2:19: description: '<<' \(merge\) expects a mapping or a list of mappings, "
+                r"got the scalar '5'"),
+])
+def test_a_scalar_its_tag_cannot_read_is_a_tree_error(value: str, expected: str, registry: SkillRegistry) -> None:
+    with pytest.raises(TreeError, match=expected):
+        load_tree_text(f"name: t\ndescription: {value}\nroot: {{type: success}}\n", registry)
+
+
+def test_a_bad_key_is_a_tree_error(registry: SkillRegistry) -> None:
+    msg = one_issue("name: t\n? 2001-13-45\n: 1\nroot: {type: success}\n", registry)
+    assert msg.startswith("<inline>:2:3:") and "cannot read '2001-13-45' as !!timestamp" in msg
+
+
+def test_a_nul_byte_names_its_line(registry: SkillRegistry) -> None:
+    msg = one_issue("name: t\nroot: {type: success}\n# \0\n", registry)
+    assert msg.startswith("<inline>:3:3:") and "the character #x0000 is not allowed in YAML" in msg
+
+
+def test_nesting_depth_is_bounded_before_the_tree_is_built(registry: SkillRegistry) -> None:
+    assert "nesting is deeper than 64 levels" in one_issue("name: t\nroot: " + "[" * 50_000, registry)
+    assert "nesting is deeper than 64 levels" in one_issue("name: t\nroot: " + "{a: " * 50_000, registry)
+
+
+def test_a_recursive_alias_is_refused(registry: SkillRegistry) -> None:
+    assert "an alias refers to a node that contains it" in one_issue("name: t\nroot: &r [*r]\n", registry)
+
+
+def test_a_written_key_overrides_a_merged_one(registry: SkillRegistry) -> None:
+    loaded = load_tree_text("""\
+        name: t
+        parameters:
+          a: &b {type: int, default: 1}
+          n: {<<: *b, default: 2}
+          m: *b
+          k: {<<: [{type: str, default: x}, *b]}
+        root: {type: countdown, params: {ticks: '${n}'}}
+        """.replace("        ", ""), registry)
+    assert loaded.root.params["ticks"] == 2
+    with pytest.raises(TreeError, match=r"<inline>:2:69: parameters.n: duplicate key 'default' \(first at line 2\)"):
+        load_tree_text("name: t\nparameters: {a: &b {type: int, default: 1}, n: {<<: *b, default: 2, default: 3}}\n"
+                       "root: {type: success}\n", registry)
+
+
+def test_an_include_of_a_device_a_pipe_or_a_folder_is_refused_unread(tmp_path: Path) -> None:
+    os.mkfifo(tmp_path / "pipe.yaml")
+    (tmp_path / "folder.yaml").mkdir()
+    for target, kind in [("/dev/zero", "a device"), ("pipe.yaml", "a named pipe"), ("folder.yaml", "a directory")]:
+        main = write(tmp_path, "main.yaml", f"name: m\nroot: {{include: {target}}}\n")
+        run = subprocess.run([sys.executable, "-m", "orchestrator", "validate", str(main)], capture_output=True,
+                             text=True, timeout=60)
+        assert run.returncode == 1 and "Traceback" not in run.stderr, run.stderr
+        assert "main.yaml:2:8: root.include: cannot read " in run.stdout
+        assert f"is {kind}, not a regular file" in run.stdout
+
+
+def test_a_main_file_that_is_too_large_or_not_utf8(tmp_path: Path, registry: SkillRegistry) -> None:
+    big = tmp_path / "big.yaml"
+    big.write_text("name: t\n" + "#" * 1_000_001 + "\n")
+    with pytest.raises(TreeError, match=r"big.yaml: larger than 1000000 bytes"):
+        load_tree(big, registry)
+    binary = tmp_path / "bin.yaml"
+    binary.write_bytes(b"name: t\n\xff\xfe\n")
+    with pytest.raises(TreeError, match=r"bin.yaml:2: not UTF-8 text \(byte 0xff at offset 8\)"):
+        load_tree(binary, registry)
 
 
 def test_file_must_be_a_mapping(registry: SkillRegistry) -> None:
