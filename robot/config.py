@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from semnav.clock import Clock
 from semnav.errors import ConfigError
+from semnav.yamlsafe import LimitedSafeLoader, read_text_limited, yaml_error_position, yaml_error_problem
 
 if TYPE_CHECKING:
     from robot.pioneer_robot import PioneerRobot
@@ -43,6 +44,7 @@ __all__ = [
 
 MAX_FILE_BYTES = 256 * 1024
 MAX_DEPTH = 12
+MAX_NODES = 20_000  # once aliases are expanded; the example has about 100
 
 PositiveFloat = Annotated[float, Field(gt=0.0)]
 
@@ -258,14 +260,18 @@ def parse_robot_config(text: str, source: str = "<robot.yaml>", base_dir: Path |
     """
     if len(text.encode("utf-8", errors="replace")) > MAX_FILE_BYTES:
         raise ConfigError(f"{source}: larger than {MAX_FILE_BYTES // 1024} KiB; is this really a robot.yaml?")
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
+    loader: LimitedSafeLoader | None = None
+    try:  # one pass: depth and alias expansion bounded while composing, bad scalars located
+        loader = LimitedSafeLoader(text, max_depth=MAX_DEPTH, max_nodes=MAX_NODES)
+        node = loader.get_single_node()
+        data = loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark is not None else source
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError(f"{where}: not valid YAML: {problem}") from None
+        at = yaml_error_position(exc, text)
+        where = f"{source}:{at[0]}:{at[1]}" if at is not None else source
+        raise ConfigError(f"{where}: not valid YAML: {yaml_error_problem(exc)}") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
     if node is None or data is None:
         raise ConfigError(f"{source}: the file is empty; it needs at least 'serial: {{port: /dev/ttyUSB0}}'")
     pos: dict[tuple[Any, ...], tuple[int, int]] = {}
@@ -310,10 +316,10 @@ def load_robot_config(path: str | Path) -> RobotConfig:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = read_text_limited(p, MAX_FILE_BYTES)  # regular files only, size checked before reading
     except FileNotFoundError:
         raise ConfigError(f"{p}: no such robot config file") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise ConfigError(f"{p}: cannot read the robot config: {exc}") from None
     return parse_robot_config(text, source=str(p), base_dir=p.resolve().parent)
 

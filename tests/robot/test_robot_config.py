@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -92,3 +93,34 @@ def test_the_detector_is_chosen_in_robot_yaml(tmp_path: Path) -> None:
     assert load_robot_config(p).perception.detector == str((tmp_path / "models" / "mine.onnx").resolve())
     with pytest.raises(ConfigError, match=r"robot.yaml:2:.*perception.detectr"):
         load_robot_config(write(tmp_path, "serial: {port: /dev/ttyUSB0}\nperception: {detectr: x}\n"))
+
+
+def test_an_alias_bomb_is_refused_while_composing(tmp_path: Path) -> None:
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]" for i in range(1, 10)]  # 10**10 nodes
+    with pytest.raises(ConfigError, match=r"robot\.yaml:5:5: not valid YAML: more than 20000 YAML nodes"):
+        load_robot_config(write(tmp_path, "\n".join(lines) + "\nserial: {port: loop://}\n"))
+    with pytest.raises(ConfigError, match=r"robot\.yaml:1:13: not valid YAML: an alias refers to a node"):
+        load_robot_config(write(tmp_path, "serial: &s [*s]\n"))
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("serial: {port: loop://, baud: 2001-13-45}\n", r"robot\.yaml:1:31: not valid YAML: cannot read '2001-13-45' "
+                                                    r"as !!timestamp \(month must be in 1\.\.12\): expected a date"),
+    ("serial: {port: !!int x}\n", r"robot\.yaml:1:16: not valid YAML: cannot read 'x' as !!int: expected an integer"),
+    ("serial: {port: loop://}\n# \0\n", r"robot\.yaml:2:3: not valid YAML: the character #x0000 is not allowed"),
+    ("serial: " + "[" * 50_000, r"robot\.yaml:1:21: not valid YAML: nesting is deeper than 12 levels"),
+])
+def test_bad_scalars_nul_bytes_and_deep_nesting_name_the_line(tmp_path: Path, text: str, expected: str) -> None:
+    with pytest.raises(ConfigError, match=expected):
+        load_robot_config(write(tmp_path, text))
+
+
+def test_only_a_regular_file_of_bounded_size_is_read(tmp_path: Path) -> None:
+    os.mkfifo(tmp_path / "pipe.yaml")
+    with pytest.raises(ConfigError, match=r"pipe\.yaml: is a named pipe, not a regular file"):
+        load_robot_config(tmp_path / "pipe.yaml")  # before the fix: blocked until a writer came
+    with pytest.raises(ConfigError, match=r"/dev/zero: is a device, not a regular file"):
+        load_robot_config("/dev/zero")
+    with pytest.raises(ConfigError, match=r"robot\.yaml: larger than 262144 bytes"):
+        load_robot_config(write(tmp_path, "#" * 300_000))
