@@ -10,17 +10,20 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from semnav.errors import ConfigError
+from semnav.yamlsafe import LimitedSafeLoader, read_text_limited, yaml_error_position, yaml_error_problem
 
 __all__ = ["load_yaml_with_lines", "validate_yaml"]
 
 M = TypeVar("M", bound=BaseModel)
 _MAX_DEPTH = 32
 _MAX_BYTES = 20_000_000
+_MAX_NODES = 1_000_000  # once aliases are expanded
 
 Path_ = tuple[str | int, ...]
 
 
-def _to_python(node: yaml.Node, path: Path_, lines: dict[Path_, int], file: str, depth: int = 0) -> Any:
+def _to_python(loader: LimitedSafeLoader, node: yaml.Node, path: Path_, lines: dict[Path_, int], file: str,
+               depth: int = 0) -> Any:
     if depth > _MAX_DEPTH:
         raise ConfigError(f"{file}:{node.start_mark.line + 1}: YAML nested deeper than {_MAX_DEPTH} levels")
     lines[path] = node.start_mark.line + 1
@@ -32,32 +35,40 @@ def _to_python(node: yaml.Node, path: Path_, lines: dict[Path_, int], file: str,
             key = key_node.value
             if key in out:
                 raise ConfigError(f"{file}:{key_node.start_mark.line + 1}: duplicate key '{key}'")
-            out[key] = _to_python(value_node, (*path, key), lines, file, depth + 1)
+            out[key] = _to_python(loader, value_node, (*path, key), lines, file, depth + 1)
         return out
     if isinstance(node, yaml.SequenceNode):
-        return [_to_python(n, (*path, i), lines, file, depth + 1) for i, n in enumerate(node.value)]
-    loader = yaml.SafeLoader("")
-    return loader.construct_object(node, deep=True)
+        return [_to_python(loader, n, (*path, i), lines, file, depth + 1) for i, n in enumerate(node.value)]
+    return loader.construct_object(node, deep=True)  # '2001-13-45', '!!int abc': a located ConstructorError
 
 
 def load_yaml_with_lines(path: Path) -> tuple[Any, dict[Path_, int]]:
-    """Parse ``path``; returns the data and a map from key path to 1-based line."""
+    """Parse ``path``; returns the data and a map from key path to 1-based line.
+
+    Raises:
+        ConfigError: the file cannot be read, is not a regular file, is over 20 MB, is
+            not UTF-8, or is not YAML this reader accepts (too deep, too many nodes once
+            aliases are expanded, a scalar its tag cannot read); the message names file:line.
+    """
     try:
-        if path.stat().st_size > _MAX_BYTES:
-            raise ConfigError(f"{path}: file larger than {_MAX_BYTES} bytes")
-        text = path.read_text(encoding="utf-8")
+        text = read_text_limited(path, _MAX_BYTES)  # regular files only, size checked before reading
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from exc
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    loader: LimitedSafeLoader | None = None
+    try:  # depth and alias expansion are bounded while composing (a billion-laughs file stops early)
+        loader = LimitedSafeLoader(text, max_depth=_MAX_DEPTH, max_nodes=_MAX_NODES)
+        node = loader.get_single_node()
+        lines: dict[Path_, int] = {}
+        if node is None:
+            return None, lines
+        return _to_python(loader, node, (), lines, str(path)), lines
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f":{mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}{where}: invalid YAML: {getattr(exc, 'problem', exc)}") from exc
-    lines: dict[Path_, int] = {}
-    if node is None:
-        return None, lines
-    return _to_python(node, (), lines, str(path)), lines
+        at = yaml_error_position(exc, text)
+        where = f":{at[0]}" if at is not None else ""
+        raise ConfigError(f"{path}{where}: invalid YAML: {yaml_error_problem(exc)}") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
 
 
 def _line_of(loc: tuple[Any, ...], lines: dict[Path_, int]) -> int | None:
