@@ -93,6 +93,8 @@ def _run_intent(args: argparse.Namespace) -> int:
     except ModelError as exc:
         _error(str(exc))
         return EXIT_FAILURE
+    if args.text == "-" and hasattr(sys.stdin, "reconfigure"):
+        sys.stdin.reconfigure(errors="surrogateescape")  # a line that is not UTF-8 is refused alone, not a crash
     lines = (line.rstrip("\n") for line in sys.stdin) if args.text == "-" else iter([args.text])
     status = EXIT_OK
     for line in lines:

@@ -375,3 +375,10 @@ def _check_commands(texts: list[str]) -> None:
             raise InputError(f"a command must be text (str), got {type(text).__name__}")
         if len(text) > MAX_TEXT_CHARS:
             raise InputError(f"a command may have at most {MAX_TEXT_CHARS} characters, got {len(text)}")
+        try:
+            text.encode("utf-8")
+        except UnicodeEncodeError as exc:  # a lone surrogate: bytes that were not UTF-8 (argv, stdin)
+            char = text[exc.start]
+            what = f"the byte 0x{ord(char) - 0xDC00:02x}" if 0xDC80 <= ord(char) <= 0xDCFF else f"U+{ord(char):04X}"
+            raise InputError(f"a command must be UTF-8 text; character {exc.start + 1} is {what}, which is not "
+                             "(is the terminal or file in another encoding?)") from None

@@ -36,6 +36,8 @@ def read_wav(path: Path | str) -> tuple[np.ndarray, int]:
     Several channels are averaged. Raises InputError for files that are not 16-bit PCM WAV.
     """
     path = Path(path)
+    if path.exists() and not path.is_file():  # a folder named x.wav; a named pipe would block in open()
+        raise InputError(f"{path} is not a WAV file but a {'folder' if path.is_dir() else 'special file'}")
     try:
         with wave.open(str(path), "rb") as w:
             width, channels, rate = w.getsampwidth(), w.getnchannels(), w.getframerate()
@@ -44,8 +46,13 @@ def read_wav(path: Path | str) -> tuple[np.ndarray, int]:
         raise InputError(f"the audio file {path} does not exist") from None
     except (wave.Error, EOFError) as exc:
         raise InputError(f"{path} is not a readable WAV file: {exc}") from None
+    except OSError as exc:
+        raise InputError(f"cannot read the audio file {path}: {exc.strerror or exc}") from None
     if width != 2:
         raise InputError(f"{path} has {8 * width}-bit samples; only 16-bit PCM WAV is read")
+    if len(raw) % (width * channels):
+        raise InputError(f"{path} is truncated: its audio data ends inside a sample frame "
+                         f"({len(raw)} bytes is not a whole number of {width * channels}-byte frames)")
     audio = np.frombuffer(raw, dtype="<i2").astype(np.float32) / 32768.0
     if channels > 1:
         audio = audio.reshape(-1, channels).mean(axis=1).astype(np.float32)
