@@ -41,6 +41,9 @@ def _run_plan(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"error: {exc}")
         return EXIT_INVALID
+    if not scenarios:
+        print(f"error: {args.scen}: no scenarios (an empty file, or only its 'version' line)")
+        return EXIT_FAILURE
     h, w = blocked.shape
     worst_rel = 0.0
     failures = 0

@@ -9,6 +9,7 @@ goal y, optimal length. ``x`` is the column and ``y`` the row (row 0 is the firs
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,12 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semnav.errors import ConfigError
+from semnav.yamlsafe import read_text_limited
 
 __all__ = ["Scenario", "load_movingai_map", "load_movingai_scen"]
 
 _PASSABLE = frozenset(".GS")
 _BLOCKED = frozenset("@OTW")
 _MAX_SIDE = 8192
+_MAX_FILE_BYTES = 256 * 1024 * 1024  # an 8192 x 8192 map is 64 MiB; the largest benchmark .scen files are ~10 MiB
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,9 +42,11 @@ def load_movingai_map(path: str | Path) -> NDArray[np.bool_]:
     """The ``blocked`` mask of a ``.map`` file, row 0 = first map line."""
     path = Path(path)
     try:
-        lines = path.read_text().splitlines()
+        lines = read_text_limited(path, _MAX_FILE_BYTES).splitlines()  # text, regular files only
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the map: {exc}") from exc
+    except ConfigError as exc:
+        raise ConfigError(f"{exc}; expected a Moving AI .map file") from None
     header: dict[str, str] = {}
     i = 0
     while i < len(lines) and lines[i].strip() != "map":
@@ -73,12 +78,19 @@ def load_movingai_map(path: str | Path) -> NDArray[np.bool_]:
 
 
 def load_movingai_scen(path: str | Path) -> list[Scenario]:
-    """All scenarios of a ``.scen`` file (version 1)."""
+    """All scenarios of a ``.scen`` file (version 1); an empty file gives an empty list.
+
+    Raises:
+        ConfigError: the file cannot be read, is not text, or a line is malformed (not 9
+            fields, a bad number, an optimal length that is not finite and >= 0).
+    """
     path = Path(path)
     try:
-        lines = path.read_text().splitlines()
+        lines = read_text_limited(path, _MAX_FILE_BYTES).splitlines()  # text, regular files only
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the scenarios: {exc}") from exc
+    except ConfigError as exc:
+        raise ConfigError(f"{exc}; expected a Moving AI .scen file") from None
     out: list[Scenario] = []
     for n, line in enumerate(lines, start=1):
         if not line.strip() or line.startswith("version"):
@@ -93,5 +105,7 @@ def load_movingai_scen(path: str | Path) -> list[Scenario]:
             optimal = float(parts[8])
         except ValueError as exc:
             raise ConfigError(f"{path}:{n}: bad number in scenario line: {exc}") from exc
+        if not (math.isfinite(optimal) and optimal >= 0.0):  # 'inf' would match any planned length
+            raise ConfigError(f"{path}:{n}: the optimal length {parts[8].strip()!r} must be a finite number >= 0")
         out.append(Scenario(bucket, (sy, sx), (gy, gx), optimal, parts[8].strip()))
     return out

@@ -175,3 +175,36 @@ def test_plan_command_prints_each_scenario_and_a_summary(shared_dir, capsys, tmp
     args = parser.parse_args(["--map", str(d / "arena.map"), "--scen", str(bad)])
     assert cmd.run(args) == 2
     assert "bad.scen:2: expected 9 fields" in capsys.readouterr().out
+
+
+def test_hostile_movingai_files_are_refused(tmp_path):
+    from orchestrator.cli import main
+
+    good_map = tmp_path / "a.map"
+    good_map.write_text("type octile\nheight 2\nwidth 3\nmap\n...\n...\n")
+    binary = tmp_path / "bin.map"
+    binary.write_bytes(b"type octile\n\xff\xfe\x00\x01\x80\n")
+    with pytest.raises(ConfigError, match=r"bin.map:2: not UTF-8 text \(byte 0xff at offset 12\); expected a "
+                                          r"Moving AI .map file"):
+        load_movingai_map(binary)
+    with pytest.raises(ConfigError, match=r"bin.map:2: not UTF-8 text .*; expected a Moving AI .scen file"):
+        load_movingai_scen(binary)
+    inf = tmp_path / "inf.scen"
+    inf.write_text("version 1\n0\ta.map\t3\t2\t0\t0\t2\t0\tinf\n")
+    with pytest.raises(ConfigError, match=r"inf.scen:2: the optimal length 'inf' must be a finite number >= 0"):
+        load_movingai_scen(inf)  # before: any planned length matched an infinite optimum
+    empty = tmp_path / "empty.scen"
+    empty.write_text("version 1\n")
+    assert load_movingai_scen(empty) == []
+    for scen, code in [(binary, 2), (inf, 2), (empty, 1)]:
+        assert main(["plan", "--map", str(good_map), "--scen", str(scen)]) == code
+    assert main(["plan", "--map", str(binary), "--scen", str(empty)]) == 2
+
+
+def test_plan_command_says_an_empty_scen_has_no_scenarios(tmp_path, capsys):
+    from orchestrator.cli import main
+
+    (tmp_path / "a.map").write_text("type octile\nheight 1\nwidth 2\nmap\n..\n")
+    (tmp_path / "empty.scen").write_text("")
+    assert main(["plan", "--map", str(tmp_path / "a.map"), "--scen", str(tmp_path / "empty.scen")]) == 1
+    assert "empty.scen: no scenarios" in capsys.readouterr().out
