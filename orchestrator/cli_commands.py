@@ -180,8 +180,12 @@ def _recover(args: argparse.Namespace) -> int:
     from orchestrator.recorder import recover
 
     result = recover(args.broken, args.fixed)
-    state = "complete" if result.complete else f"stopped at damage: {result.damage}"
+    state = "the log was complete" if result.complete else f"{result.lost_messages} messages known lost"
     print(f"wrote {args.fixed}: {result.messages} messages on {result.channels} channels ({state})")
+    for span in result.lost_spans:
+        print(f"  lost {span}")
+    if result.damage:
+        print(f"  {result.damage}")
     return EXIT_OK
 
 

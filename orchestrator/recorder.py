@@ -8,9 +8,10 @@
 * a pydantic model: written as JSON, schema ``jsonschema`` generated from the model.
 
 The first message on a topic registers its schema and channel; a topic keeps its type.
-Crash safety: the writer closes a (small, compressed) chunk and flushes the file at least
-every ``flush_interval_s`` of wall time, so after ``kill -9`` everything but the last
-fraction of a second is on disk and ``semnav log recover`` (:func:`recover`) restores
+Crash safety: a daemon thread closes the open (small, compressed) chunk and flushes the
+file every ``flush_interval_s`` of wall time when anything was written (a write also
+flushes when the interval has passed), so after ``kill -9`` or a power cut everything but
+the last fraction of a second is on disk and ``semnav log recover`` (:func:`recover`) restores
 it. Records larger than ``max_message_bytes`` are dropped with a warning, not written.
 """
 
@@ -29,13 +30,13 @@ from typing import IO, Any
 
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from google.protobuf.message import Message as ProtobufMessage
-from mcap.exceptions import EndOfFile, InvalidMagic
+from mcap.exceptions import EndOfFile
 from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 from pydantic import BaseModel
 
+from orchestrator.mcapread import TolerantReader
 from semnav.clock import Clock
 from semnav.errors import LogError
 
@@ -78,7 +79,8 @@ class McapRecorder:
     Args:
         path: the file to create (parent folders are created).
         chunk_size: bytes of messages per chunk before it is closed (small: crash safety).
-        flush_interval_s: wall-time interval at which the open chunk is closed and flushed.
+        flush_interval_s: wall-time interval at which the open chunk is closed and flushed, by a
+            timer thread (``0``: only by writes and :meth:`flush`).
         compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
         fsync: also ``os.fsync`` on each timed flush (survives a power cut, not only kill -9).
         max_message_bytes: larger messages are dropped (logged once per topic).
@@ -110,7 +112,16 @@ class McapRecorder:
         self._last_flush = wall_time()
         self._max_message_bytes = max_message_bytes
         self._lock = threading.RLock()  # modules may publish (or log) from worker threads
+        self._dirty = False  # written since the last flush
         self.closed = False
+        self._stop = threading.Event()
+        self._flusher: threading.Thread | None = None
+        if flush_interval_s > 0:
+            # A timer, not the next write: a run that goes quiet (model loading, a long wait)
+            # still has everything on disk within flush_interval_s.
+            self._flusher = threading.Thread(target=self._flush_loop, name=f"mcap-flush {self.path.name}",
+                                             daemon=True)
+            self._flusher.start()
 
     # -- context manager --------------------------------------------------------------
     def __enter__(self) -> McapRecorder:
@@ -190,8 +201,19 @@ class McapRecorder:
         self._seq[topic] = seq + 1
         self._writer.add_message(channel_id, log_time=log_time_ns, data=data, publish_time=log_time_ns, sequence=seq)
         self.bytes_written_messages += len(data)
+        self._dirty = True
         if self._wall_time() - self._last_flush >= self.flush_interval_s:
             self.flush()
+
+    def _flush_loop(self) -> None:
+        while not self._stop.wait(self.flush_interval_s):
+            if not self._dirty:
+                continue
+            try:
+                self.flush()
+            except (OSError, ValueError):  # the disk is full or gone: the next write says so
+                logger.exception("cannot flush the log %s", self.path)
+                return
 
     def flush(self) -> None:
         """Close the open chunk and push everything to the file (and the disk with ``fsync``)."""
@@ -202,6 +224,7 @@ class McapRecorder:
             if self._fsync:
                 os.fsync(self._file.fileno())
             self._last_flush = self._wall_time()
+            self._dirty = False
 
     def counts(self) -> dict[str, int]:
         """Messages written so far per topic."""
@@ -213,6 +236,7 @@ class McapRecorder:
 
     def close(self) -> None:
         """Write the summary and footer and close the file; idempotent."""
+        self._stop.set()
         with self._lock:
             if self.closed:
                 return
@@ -221,6 +245,8 @@ class McapRecorder:
                 self._writer.finish()
             finally:
                 self._file.close()
+        if self._flusher is not None and self._flusher is not threading.current_thread():
+            self._flusher.join(timeout=5.0)
 
 
 def describe_damage(exc: Exception, fh: IO[bytes]) -> str:
@@ -276,20 +302,31 @@ class McapLogHandler(logging.Handler):
 
 
 class RecoverResult(BaseModel):
-    """What :func:`recover` found."""
+    """What :func:`recover` found.
+
+    Attributes:
+        messages, channels, schemas: what the fixed file holds.
+        complete: the broken file was whole (footer read, nothing skipped).
+        damage: what was lost and where the file ends, in words (None when complete).
+        lost_messages: messages known lost (in skipped chunks, or whose channel was lost).
+        lost_spans: one line per skipped byte range: bytes, messages, log-time span, why.
+    """
 
     messages: int
     channels: int
     schemas: int
     complete: bool
     damage: str | None = None
+    lost_messages: int = 0
+    lost_spans: list[str] = []
 
 
 def recover(broken: str | Path, fixed: str | Path, *, record_size_limit: int = 256 * 1024 * 1024) -> RecoverResult:
     """Write to ``fixed`` a valid MCAP holding every message readable in ``broken``.
 
-    Reads ``broken`` record by record (so a missing footer, summary or a torn last chunk
-    does not matter) and stops at the first damaged record.
+    Reads ``broken`` record by record with :class:`orchestrator.mcapread.TolerantReader`:
+    a missing footer or summary does not matter, a damaged chunk (bad CRC, bad framing) is
+    skipped and reading goes on at the next intact record, and a torn last record ends it.
 
     Raises:
         LogError: ``broken`` cannot be opened or is not an MCAP file.
@@ -297,46 +334,41 @@ def recover(broken: str | Path, fixed: str | Path, *, record_size_limit: int = 2
     broken, fixed = Path(broken), Path(fixed)
     if broken.resolve() == fixed.resolve():
         raise LogError("recover writes a new file: give a FIXED path different from BROKEN")
-    try:
-        src = open(broken, "rb")  # noqa: SIM115
-    except OSError as exc:
-        raise LogError(f"cannot open {broken}: {exc}") from exc
+    reader = TolerantReader(broken, record_size_limit=record_size_limit)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     out_schema: dict[int, int] = {}
     out_channel: dict[int, int] = {}
     count = 0
-    damage: str | None = None
-    complete = False
-    with src, open(fixed, "wb") as dst:
+    try:
+        dst = open(fixed, "wb")  # noqa: SIM115
+    except OSError as exc:
+        raise LogError(f"cannot create {fixed}: {exc}") from exc
+    with dst:
         writer = Writer(dst, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
         writer.start(profile=PROFILE, library=LIBRARY + " (recovered)")
-        try:
-            for record in StreamReader(src, validate_crcs=True, record_size_limit=record_size_limit).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    ch = channels.get(record.channel_id)
-                    if ch is None:
-                        continue
-                    if ch.id not in out_channel:
-                        sid = 0
-                        if ch.schema_id:
-                            sc = schemas[ch.schema_id]
-                            if sc.id not in out_schema:
-                                out_schema[sc.id] = writer.register_schema(sc.name, sc.encoding, sc.data)
-                            sid = out_schema[sc.id]
-                        out_channel[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, sid, ch.metadata)
-                    writer.add_message(out_channel[ch.id], record.log_time, record.data, record.publish_time,
-                                       record.sequence)
-                    count += 1
-            complete = True
-        except Exception as exc:  # any damage ends the readable part; what came before is kept
-            if isinstance(exc, InvalidMagic) and count == 0 and not channels:
-                raise LogError(f"{broken} is not an MCAP file ({exc})") from exc
-            damage = describe_damage(exc, src)
+        for record in reader.records():
+            if isinstance(record, Schema):
+                schemas.setdefault(record.id, record)
+            elif isinstance(record, Channel):
+                channels.setdefault(record.id, record)
+            elif isinstance(record, Message):
+                ch = channels[record.channel_id]
+                if ch.id not in out_channel:
+                    sid = 0
+                    sc = schemas.get(ch.schema_id) if ch.schema_id else None
+                    if sc is not None:
+                        if sc.id not in out_schema:
+                            out_schema[sc.id] = writer.register_schema(sc.name, sc.encoding, sc.data)
+                        sid = out_schema[sc.id]
+                    out_channel[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, sid, ch.metadata)
+                writer.add_message(out_channel[ch.id], record.log_time, record.data, record.publish_time,
+                                   record.sequence)
+                count += 1
         writer.finish()
+    rep = reader.report
+    complete = rep.complete and not rep.damaged
+    origin = rep.first_ns or 0
     return RecoverResult(messages=count, channels=len(out_channel), schemas=len(out_schema), complete=complete,
-                         damage=damage)
+                         damage=None if complete else rep.describe(), lost_messages=rep.lost_messages,
+                         lost_spans=[s.describe(origin) for s in rep.lost])

@@ -1,8 +1,8 @@
 """Read a run's MCAP log back: decoded messages by topic, and the ``semnav replay`` views.
 
-:class:`LogReader` streams a file record by record (``mcap``'s ``StreamReader``), so a
-file whose writer was killed (no summary, a torn last chunk) is read up to the damage,
-and :attr:`LogReader.damage` says what stopped it. Messages come decoded: JSON channels
+:class:`LogReader` streams a file record by record (:mod:`orchestrator.mcapread`), so a
+file whose writer was killed (no summary, a torn last chunk) is read up to the cut, a
+damaged chunk is skipped, and :attr:`LogReader.damage` says what was lost. Messages come decoded: JSON channels
 as dicts, Foxglove protobuf channels as protobuf messages (``mcap-protobuf-support``'s
 decoder). Later tools (re-running a log from its recorded inputs, plots) build on it.
 
@@ -20,15 +20,13 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
-from mcap.exceptions import InvalidMagic
 from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 
 from orchestrator.messages import TOPIC_CONFIG, TOPIC_RESULT, TOPIC_TICK, TOPIC_TREE
-from orchestrator.recorder import describe_damage
+from orchestrator.mcapread import ReadReport, TolerantReader
 from orchestrator.render import STATUS_MARK, unicode_tree
 from semnav.commands import EXIT_INVALID, EXIT_OK
 from semnav.errors import LogError
@@ -90,6 +88,7 @@ class LogReader:
         self.record_size_limit = record_size_limit
         self.damage: str | None = None
         self.complete = False
+        self.report: ReadReport | None = None
         if not self.path.is_file():
             raise LogError(f"no such log file: {self.path}")
         with open(self.path, "rb") as fh:
@@ -98,7 +97,11 @@ class LogReader:
             raise LogError(f"{self.path} is not an MCAP file (bad magic)")
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[LogMessage]:
-        """Messages in file order (``topics``: only these). Sets :attr:`damage` if the file ends badly."""
+        """Messages in file order (``topics``: only these); damaged chunks are skipped.
+
+        Sets :attr:`damage` (what was lost, where the file ends) once the iteration is done,
+        and :attr:`report` (:class:`~orchestrator.mcapread.ReadReport`).
+        """
         wanted = set(topics) if topics is not None else None
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
@@ -106,36 +109,24 @@ class LogReader:
         decoders: dict[int, Callable[[bytes], Any] | None] = {}
         self.damage = None
         self.complete = False
-        fh: IO[bytes] = open(self.path, "rb")  # noqa: SIM115 (closed in finally)
-        try:
-            records = StreamReader(fh, validate_crcs=True, record_size_limit=self.record_size_limit).records
-            while True:
-                try:
-                    record = next(records)
-                except StopIteration:
-                    self.complete = True
-                    return
-                except InvalidMagic as exc:
-                    self.damage = f"bad magic ({exc})"
-                    return
-                except Exception as exc:  # a torn or corrupt record: everything before it is good
-                    self.damage = describe_damage(exc, fh)
-                    return
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    ch = channels.get(record.channel_id)
-                    if ch is None or (wanted is not None and ch.topic not in wanted):
-                        continue
-                    schema = schemas.get(ch.schema_id)
-                    if ch.id not in decoders:
-                        decoders[ch.id] = factory.decoder_for(ch.message_encoding, schema)
-                    yield LogMessage(ch.topic, record.log_time, record.sequence, schema.name if schema else "",
-                                     ch.message_encoding, record.data, decoders[ch.id])
-        finally:
-            fh.close()
+        reader = TolerantReader(self.path, record_size_limit=self.record_size_limit)
+        for record in reader.records():
+            if isinstance(record, Schema):
+                schemas.setdefault(record.id, record)
+            elif isinstance(record, Channel):
+                channels.setdefault(record.id, record)
+            elif isinstance(record, Message):
+                ch = channels[record.channel_id]
+                if wanted is not None and ch.topic not in wanted:
+                    continue
+                schema = schemas.get(ch.schema_id)
+                if ch.id not in decoders:
+                    decoders[ch.id] = factory.decoder_for(ch.message_encoding, schema)
+                yield LogMessage(ch.topic, record.log_time, record.sequence, schema.name if schema else "",
+                                 ch.message_encoding, record.data, decoders[ch.id])
+        self.report = reader.report
+        self.complete = reader.report.complete and not reader.report.damaged
+        self.damage = None if self.complete else reader.report.describe()
 
     def channels(self) -> dict[str, tuple[str, str, int]]:
         """topic -> (schema name, encoding, message count), reading the whole file."""
@@ -260,7 +251,7 @@ def summary_text(log: RunLog) -> str:
     for topic, (schema, encoding, count) in log.channels.items():
         lines.append(f"  {topic:<{width}}  {count:>7}  {schema} ({encoding})")
     if log.damage:
-        lines.append(f"damaged: the log ends with {log.damage}; shown up to there "
+        lines.append(f"damaged: {log.damage}; shown as far as it could be read "
                      f"(repair with: semnav log recover {log.path} FIXED.mcap)")
     return "\n".join(lines)
 

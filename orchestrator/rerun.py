@@ -15,8 +15,10 @@ The result is "identical" or the first tick that differs, the node or output, an
 recorded and re-executed values. ``--set NODE.PARAM=VALUE`` changes a parameter before
 building, to see where (and whether) a change of configuration changes behaviour.
 
-A damaged log (truncated, corrupt) is read up to the damage and re-executed that far; a
-log with channels this version does not know lists them and goes on.
+A damaged log (truncated, corrupt) is read with :mod:`orchestrator.mcapread` and
+re-executed over the ticks that were recorded whole: up to the first skipped chunk, and
+not the partly written tick where a killed run's log ends; the report says where that
+is. A log with channels this version does not know lists them and goes on.
 """
 
 from __future__ import annotations
@@ -75,8 +77,11 @@ class LogContents:
         path: the file.
         messages: topic -> [(log_time_ns, data)].
         schemas: topic -> (schema name, schema encoding, message encoding, schema data).
-        damage: why reading stopped early (truncated, corrupt), or None for a whole file.
-        bytes_read: how far into the file reading got.
+        damage: what was lost (a skipped chunk, a cut), or None for a whole file.
+        bytes_read: the end of the last record read whole.
+        order: the topic of every message, in file order.
+        gap_at: how many messages (in file order) were read before the first skipped range.
+        report: the reader's :class:`~orchestrator.mcapread.ReadReport`.
     """
 
     path: Path
@@ -84,6 +89,9 @@ class LogContents:
     schemas: dict[str, tuple[str, str, str, bytes]] = field(default_factory=dict)
     damage: str | None = None
     bytes_read: int = 0
+    order: list[str] = field(default_factory=list, repr=False)
+    gap_at: int | None = None
+    report: Any = field(default=None, repr=False)
 
     @property
     def unknown_topics(self) -> list[str]:
@@ -103,65 +111,98 @@ class LogContents:
     def count(self, topic: str) -> int:
         return len(self.messages.get(topic, []))
 
+    def fully_recorded(self) -> tuple[LogContents, str | None]:
+        """The part of the run that was recorded whole, and a note saying where it ends.
+
+        That is what comes before the first skipped range; and, in a log without
+        ``/bt/result`` (killed, cut), what comes up to its last ``/bt/tick``: the messages
+        after it belong to a tick that was only partly written.
+        """
+        limit = self.gap_at if self.gap_at is not None else len(self.order)
+        note = None
+        head = self.order[:limit]
+        ticks_before = head.count("/bt/tick")
+        if self.gap_at is not None:
+            first = self.report.lost[0] if self.report is not None and self.report.lost else None
+            where = f" at byte {first.start_byte}" if first is not None else ""
+            note = (f"note: a damaged range of the log{where} was skipped after tick {ticks_before - 1}; only the "
+                    f"{ticks_before} ticks before it are re-executed")
+        if "/bt/result" not in head and "/bt/tick" in head:
+            last_tick = len(head) - 1 - head[::-1].index("/bt/tick")
+            partial = len(head) - last_tick - 1
+            if note is None and self.damage is not None:
+                stamp = self.messages["/bt/tick"][ticks_before - 1][0]
+                note = (f"note: the recording ends at tick {ticks_before - 1} (log time {stamp / 1e9:.3f} s)"
+                        + (f"; {partial} messages of the partly written tick after it are left out" if partial
+                           else ""))
+            limit = last_tick + 1
+        if limit == len(self.order):
+            return self, note
+        counts: dict[str, int] = {}
+        for topic in self.order[:limit]:
+            counts[topic] = counts.get(topic, 0) + 1
+        part = LogContents(path=self.path, messages={t: m[:counts[t]] for t, m in self.messages.items() if t in counts},
+                           schemas=self.schemas, damage=self.damage, bytes_read=self.bytes_read,
+                           order=self.order[:limit], gap_at=None, report=self.report)
+        return part, note
+
 
 def read_log(path: str | Path) -> LogContents:
     """Read every message of the MCAP file ``path`` that is intact.
 
-    A truncated or corrupt file is read up to the damage; :attr:`LogContents.damage` says
-    where and why. Only a file that is not MCAP at all raises.
+    A damaged chunk is skipped and reading goes on after it; a truncated file is read up to
+    the cut. :attr:`LogContents.damage` says where and why, :attr:`LogContents.lost` lists
+    what was skipped. Only a file that is not MCAP at all raises.
 
     Raises:
         LogError: the file cannot be opened or does not start like an MCAP file.
     """
-    from mcap.exceptions import EndOfFile, InvalidMagic
     from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
+
+    from orchestrator.mcapread import TolerantReader
 
     p = Path(path)
     out = LogContents(path=p)
-    try:
-        f = open(p, "rb")  # noqa: SIM115 - closed below
-    except OSError as exc:
-        raise LogError(f"cannot open the log {p}: {exc}") from exc
-    with f:
-        size = p.stat().st_size
-        schemas: dict[int, Schema] = {}
-        channels: dict[int, Channel] = {}
-        reader = StreamReader(f, validate_crcs=True, record_size_limit=_MAX_RECORD_BYTES)
-        records = reader.records
-        try:
-            for record in records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                    schema = schemas.get(record.schema_id)
-                    if schema is not None:
-                        out.schemas.setdefault(record.topic, (schema.name, schema.encoding,
-                                                              record.message_encoding, schema.data))
-                elif isinstance(record, Message):
-                    channel = channels.get(record.channel_id)
-                    if channel is None:
-                        raise LogError(f"a message refers to channel {record.channel_id}, which was never defined")
-                    out.messages.setdefault(channel.topic, []).append((record.log_time, bytes(record.data)))
-                out.bytes_read = f.tell()
-        except Exception as exc:  # mcap, zstd, lz4 and struct each raise their own type at damage
-            # Anything that stops the stream is damage: a cut mid-record, a bad chunk, a bad CRC.
-            reason = str(exc) or type(exc).__name__
-            if isinstance(exc, InvalidMagic) and not out.messages and not out.schemas:
-                raise LogError(f"{p} is not an MCAP file ({reason})") from exc
-            n = sum(len(v) for v in out.messages.values())
-            last_ns = max((m[-1][0] for m in out.messages.values() if m), default=None)
-            upto = f", up to log time {last_ns / 1e9:.3f} s" if last_ns is not None else ""
-            if isinstance(exc, EndOfFile | EOFError) and out.bytes_read >= size:
-                what = (f"the log ends after its last whole record (byte {size}) without a summary or footer: "
-                        "the run was killed, or is still being written")
-            elif isinstance(exc, EndOfFile | EOFError):
-                what = f"the log is cut short: it ends inside a record after byte {out.bytes_read} of {size}"
-            else:
-                what = f"the log is damaged after byte {out.bytes_read} of {size} ({type(exc).__name__}: {reason})"
-            out.damage = f"{what}; {n} messages could be read{upto}"
-            logger.info("%s: %s", p, out.damage)
+    reader = TolerantReader(p, record_size_limit=_MAX_RECORD_BYTES)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    for record in reader.records():
+        if isinstance(record, Schema):
+            schemas.setdefault(record.id, record)
+        elif isinstance(record, Channel):
+            channels.setdefault(record.id, record)
+            schema = schemas.get(record.schema_id)
+            if schema is not None:
+                out.schemas.setdefault(record.topic, (schema.name, schema.encoding, record.message_encoding,
+                                                      schema.data))
+        elif isinstance(record, Message):
+            topic = channels[record.channel_id].topic
+            if out.gap_at is None and reader.report.lost:
+                out.gap_at = len(out.order)
+            out.messages.setdefault(topic, []).append((record.log_time, bytes(record.data)))
+            out.order.append(topic)
+    rep = reader.report
+    out.report = rep
+    out.bytes_read = rep.end_byte
+    if rep.complete and not rep.damaged:
+        return out
+    n = len(out.order)
+    last_ns = rep.last_ns
+    upto = f", up to log time {last_ns / 1e9:.3f} s" if last_ns is not None else ""
+    size = rep.size
+    if rep.lost:
+        first = rep.lost[0]
+        what = (f"the log is damaged after byte {first.start_byte} of {size} ({first.reason}); "
+                + rep.describe())
+    elif rep.cut_at is not None:
+        what = f"the log is cut short: it ends inside a record after byte {rep.cut_at} of {size}"
+    elif rep.orphans:
+        what = rep.describe()
+    else:
+        what = (f"the log ends after its last whole record (byte {size}) without a summary or footer: "
+                "the run was killed, or is still being written")
+    out.damage = f"{what}; {n} messages could be read{upto}"
+    logger.info("%s: %s", p, out.damage)
     return out
 
 
@@ -419,10 +460,13 @@ def rerun(path: str | Path, overrides: Sequence[Override | str] = (), *, registr
     from orchestrator.runner import CmdVelRobot, TickLoop
     from orchestrator.services import Services
 
-    log = read_log(path)
+    whole = read_log(path)
     notes = []
-    if log.damage:
-        notes.append(f"warning: {log.damage}; re-executing up to there")
+    if whole.damage:
+        notes.append(f"warning: {whole.damage}; re-executing up to there")
+    log, where = whole.fully_recorded()
+    if where:
+        notes.append(where)
     if log.unknown_topics:
         notes.append("channels this semnav does not know (ignored): " + ", ".join(log.unknown_topics))
     trees = log.json("/bt/tree")

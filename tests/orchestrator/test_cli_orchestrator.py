@@ -97,7 +97,8 @@ def test_log_recover_command(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     cut.write_bytes(data[: len(data) // 2])
     fixed = tmp_path / "fixed.mcap"
     assert main(["log", "recover", str(cut), str(fixed)]) == 0
-    assert "stopped at damage: a truncated record" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "messages known lost" in out and "the log ends with a truncated record at byte" in out
     run = RunLog.read(fixed)
     assert run.damage is None and 0 < len(run.ticks) < 43
     assert main(["log", "recover", str(cut), str(cut)]) == 2

@@ -36,16 +36,22 @@ def test_a_truncated_file_replays_up_to_the_cut(small_chunks_log, tmp_path):
     assert report.notes[0].startswith("warning: the log is cut short") and "re-executing up to there" in report.notes[0]
 
 
-def test_a_corrupted_chunk_stops_reading_there(small_chunks_log, tmp_path):
+def test_a_corrupted_chunk_is_skipped_and_rerun_stops_before_it(small_chunks_log, tmp_path):
     data = bytearray(small_chunks_log.read_bytes())
     middle = len(data) // 2
     data[middle: middle + 64] = bytes(b ^ 0x5A for b in data[middle: middle + 64])
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(bytes(data))
+    whole = read_log(small_chunks_log)
     log = read_log(bad)
     assert log.damage is not None and "the log is damaged after byte" in log.damage
-    assert 0 < log.count("/bt/tick") < read_log(small_chunks_log).count("/bt/tick")
-    assert rerun(bad, registry=registry()).identical
+    assert log.report.lost and log.report.lost_messages > 0
+    kept = sum(len(m) for m in log.messages.values())
+    assert kept == sum(len(m) for m in whole.messages.values()) - log.report.lost_messages
+    assert log.messages["/bt/result"] == whole.messages["/bt/result"]  # read on past the damage
+    report = rerun(bad, registry=registry())
+    assert report.identical, report.describe()
+    assert any("a damaged range of the log at byte" in n for n in report.notes)
 
 
 def test_not_an_mcap_file_is_a_clear_error(tmp_path):
