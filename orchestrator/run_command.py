@@ -168,6 +168,7 @@ def run_command(args: argparse.Namespace) -> int:
             recorder.publish(TOPIC_CONFIG, RunConfigMessage(
                 argv=list(sys.argv), tree_path=str(path), rate_hz=args.rate, clock=clock_name,  # type: ignore[arg-type]
                 max_duration_s=args.max_duration, params=params, options=_jsonable_args(args)), clock.now_ns())
+            recorder.flush()  # on disk before the modules load (a crash there still leaves the config)
             try:
                 if needs_mission_modules(loaded):
                     skills.runtime.prepare(args, services)

@@ -301,6 +301,9 @@ def run_tree(built: BuiltTree, services: Services, *, rate_hz: float = 10.0, max
     loop = TickLoop(built, services, rate_hz=rate_hz, timer=timer)
     start_ns = clock.now_ns()
     loop.publish_tree(name, start_ns)
+    flush = getattr(telemetry, "flush", None)
+    if callable(flush):  # /bt/tree (and /run/config before it) on disk before the first tick
+        flush()
     status = Status.INVALID
     reason, message, exit_code = "error", "", EXIT_ERROR
     try:

@@ -87,3 +87,26 @@ def test_ctrl_c_or_kill_exits_130_with_a_complete_log(tmp_path: Path, signum: in
     assert run.damage is None and run.result is not None
     assert run.result["reason"] == "interrupted" and run.result["exit_code"] == 130
     assert run.result["ticks"] == len(run.ticks)
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.03, 0.4])
+def test_kill_9_at_any_moment_keeps_the_config_and_the_tree(tmp_path: Path, delay_s: float) -> None:
+    """Killed as soon as the log has bytes (before the first tick), or a little later."""
+    log = tmp_path / "early.mcap"
+    proc = start_run(tmp_path, log)
+    try:
+        deadline = time.monotonic() + 30
+        while not (log.exists() and log.stat().st_size > 0):
+            assert proc.poll() is None and time.monotonic() < deadline, "no log appeared"
+            time.sleep(0.005)
+        time.sleep(delay_s)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    result = recover(log, tmp_path / "fixed.mcap")
+    run = RunLog.read(tmp_path / "fixed.mcap")
+    assert run.config is not None, result  # flushed before the modules load
+    if run.ticks or delay_s >= 0.4:
+        assert run.tree is not None and run.ticks, result  # flushed before the first tick, ticks within 1 s
