@@ -103,3 +103,13 @@ def test_letterbox_keeps_the_aspect_ratio() -> None:
     out, scale = letterbox(img, 512)
     assert out.shape == (512, 512, 3) and scale == pytest.approx(320 / 512)
     assert (out[384:] == out[511, 0]).all() and (out[:384, :] == 0).all()  # image above, padding below
+
+
+def test_the_fine_tuned_centernet_ships_with_its_recipe() -> None:
+    from perception.pipeline import DETECTORS, detector_file
+
+    det = load_detector(detector_file("centernet-sim"))
+    assert isinstance(det, BoxDetector) and det.kind == "centernet" and det.size == 320
+    run = json.loads(det.session.get_modelmeta().custom_metadata_map["semnav_finetune"])
+    assert run["steps"] == 600 and run["heads_only"] is True and run["seed"] == 301
+    assert all(detector_file(name).is_file() for name in DETECTORS)
