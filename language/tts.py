@@ -3,23 +3,23 @@
 :meth:`TextToSpeech.say` queues a sentence and returns at once; a worker thread that owns
 the pyttsx3 engine speaks the queue in order (:meth:`TextToSpeech.busy` tells whether it
 still is). :meth:`TextToSpeech.synthesize` and :meth:`TextToSpeech.to_wav` render the
-sentence with the espeak-ng program instead of playing it: the simulator and the
-end-to-end evaluation use those, and the same text, voice and rate give the same samples.
+sentence instead of playing it, in any voice of :mod:`language.voices` (espeak-ng, flite,
+festival): the simulator and the end-to-end evaluation use those, and the same text,
+voice and rate give the same samples.
 """
 
 from __future__ import annotations
 
-import io
 import logging
 import queue
 import shutil
-import subprocess
 import threading
 import wave
 from pathlib import Path
 
 import numpy as np
 
+from language.voices import render
 from semnav.errors import DriverError, InputError, MissingDependencyError
 
 __all__ = ["TextToSpeech", "read_wav", "write_wav", "MAX_TTS_CHARS"]
@@ -95,7 +95,6 @@ class TextToSpeech:
         self.voice = voice
         self.rate_wpm = rate_wpm
         self.volume = volume
-        self._espeak = shutil.which("espeak-ng")
         self._queue: queue.Queue[str | None] = queue.Queue()
         self._speaking = threading.Event()
         self._ready = threading.Event()
@@ -167,23 +166,12 @@ class TextToSpeech:
     # --- rendering ------------------------------------------------------------------------
     def synthesize(self, text: str, voice: str | None = None, rate_wpm: int | None = None,
                    pitch: int = 50) -> tuple[np.ndarray, int]:
-        """``text`` rendered by espeak-ng as (float32 mono samples, sample rate in Hz)."""
-        text = _check_text(text)
-        if self._espeak is None:
-            raise DriverError("the espeak-ng program is not installed (Debian: apt-get install espeak-ng)")
-        cmd = [self._espeak, "-v", voice or self.voice, "-s", str(rate_wpm or self.rate_wpm),
-               "-p", str(int(pitch)), "--stdout", text]
-        try:
-            done = subprocess.run(cmd, capture_output=True, check=True, timeout=30.0)
-        except subprocess.CalledProcessError as exc:
-            raise DriverError(f"espeak-ng failed for voice {voice or self.voice!r}: "
-                              f"{exc.stderr.decode(errors='replace').strip()}") from None
-        except subprocess.TimeoutExpired:
-            raise DriverError("espeak-ng took longer than 30 s") from None
-        with wave.open(io.BytesIO(done.stdout), "rb") as w:
-            rate = w.getframerate()
-            raw = w.readframes(w.getnframes())
-        return np.frombuffer(raw, dtype="<i2").astype(np.float32) / 32768.0, rate
+        """``text`` rendered as (float32 mono samples, the engine's sample rate in Hz).
+
+        ``voice`` (default: this voice) is an ``engine:voice`` name or a bare espeak-ng voice
+        (:func:`language.voices.render`).
+        """
+        return render(_check_text(text), voice or self.voice, rate_wpm or self.rate_wpm, int(pitch))
 
     def to_wav(self, text: str, path: Path | str, voice: str | None = None, rate_wpm: int | None = None,
                pitch: int = 50) -> Path:

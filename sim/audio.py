@@ -1,57 +1,38 @@
-"""Sound in the simulator: espeak-ng speech, the robot's microphone stream and speaker.
+"""Sound in the simulator: synthesized speech, the robot's microphone stream and speaker.
 
 :class:`SimMicrophone` delivers a continuous 16 kHz mono stream (quiet room noise plus
 whatever was spoken) in step with the simulated clock. :class:`sim.commander.Commander`
-schedules spoken sentences into it; :class:`SimSpeaker` records what the robot says, as
-text and as audio, with timestamps.
+schedules spoken sentences into it, synthesized by :mod:`language.voices` (espeak-ng,
+flite or festival); :class:`SimSpeaker` records what the robot says, as text and as
+audio, with timestamps.
 """
 
 from __future__ import annotations
 
-import io
-import shutil
-import subprocess
-import wave
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from language.voices import synthesize
 from semnav.clock import NS_PER_S, Clock
-from semnav.errors import DriverError, InputError
+from semnav.errors import InputError
 
 __all__ = ["espeak", "SimMicrophone", "SimSpeaker", "SpokenLine", "SAMPLE_RATE_HZ"]
 
 SAMPLE_RATE_HZ = 16_000
-_MAX_TEXT_CHARS = 1000
 _MAX_MIC_BUFFER_S = 120
 
 
-def espeak(text: str, voice: str = "en-us", rate_wpm: int = 160, sample_rate_hz: int = SAMPLE_RATE_HZ
-           ) -> NDArray[np.float32]:
-    """Synthesise ``text`` with the espeak-ng program; float32 mono in [-1, 1]."""
-    if len(text) > _MAX_TEXT_CHARS:
-        raise InputError(f"text to speak is {len(text)} characters; the limit is {_MAX_TEXT_CHARS}")
-    exe = shutil.which("espeak-ng")
-    if exe is None:
-        raise DriverError("the espeak-ng program is not installed; install it with: apt-get install espeak-ng")
-    try:
-        out = subprocess.run([exe, "--stdout", "-v", voice, "-s", str(int(rate_wpm)), "--", text],
-                             capture_output=True, check=True, timeout=30).stdout
-    except (subprocess.CalledProcessError, subprocess.TimeoutExpired) as exc:
-        raise DriverError(f"espeak-ng failed for voice '{voice}': {exc}") from exc
-    with wave.open(io.BytesIO(out)) as wav:
-        rate, n = wav.getframerate(), wav.getnframes()
-        pcm = np.frombuffer(wav.readframes(n), dtype="<i2").astype(np.float32) / 32768.0
-    if rate != sample_rate_hz:
-        from math import gcd
+def espeak(text: str, voice: str = "en-us", rate_wpm: int = 160, sample_rate_hz: int = SAMPLE_RATE_HZ,
+           pitch: int | None = None) -> NDArray[np.float32]:
+    """Synthesise ``text`` in ``voice``; float32 mono in [-1, 1] at ``sample_rate_hz``.
 
-        from scipy.signal import resample_poly
-
-        g = gcd(sample_rate_hz, rate)
-        pcm = resample_poly(pcm, sample_rate_hz // g, rate // g).astype(np.float32)
-    return np.clip(pcm, -1.0, 1.0).astype(np.float32)
+    ``voice`` is an ``engine:voice`` name (``flite:slt``) or a bare espeak-ng voice
+    (``en-us+f2``); see :func:`language.voices.synthesize`, which this calls.
+    """
+    return synthesize(text, voice, rate_wpm, pitch, sample_rate_hz)
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,10 @@
 """The person who commands the robot, as far as the simulator can tell: a voice.
 
 ``Commander(robot, rng).say("take me to the fridge", at_ns=...)`` synthesises the
-sentence with espeak-ng in a voice and speaking rate drawn from ``rng`` and plays it into
-the robot's microphone at that simulated time, so the real speech-to-text hears it.
+sentence in a voice and speaking rate drawn from ``rng`` and plays it into the robot's
+microphone at that simulated time, so the real speech-to-text hears it. The voices are
+:mod:`language.voices` names (``engine:voice``: ``flite:slt``; a bare name is espeak-ng's);
+by default the commander speaks in espeak-ng's :data:`VOICES`.
 
 Like a person, the commander answers the robot: with :meth:`Commander.answer_questions`
 it hears what the robot's speaker says, and when the robot asks a question (a sentence
@@ -18,7 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from language.voices import check_voice
 from semnav.clock import NS_PER_S
+from semnav.errors import InputError
 from sim.audio import SAMPLE_RATE_HZ, SimMicrophone, SimSpeaker, SpokenLine, espeak
 
 __all__ = ["Commander", "Utterance", "VOICES", "voiced_end_s"]
@@ -35,7 +39,9 @@ class Utterance:
 
     Attributes:
         duration_s: length of the synthesized clip (espeak-ng ends it with about 0.35 s of silence).
+        voice: the voice name as the commander was given it (:mod:`language.voices`).
         voiced_s: from the clip's start to the end of its last voiced 10 ms frame.
+        pitch: espeak-ng's 0-99 scale; None: the voice's own.
     """
 
     text: str
@@ -44,6 +50,7 @@ class Utterance:
     voice: str
     rate_wpm: int
     voiced_s: float | None = None
+    pitch: int | None = None
 
     @property
     def end_ns(self) -> int:
@@ -68,16 +75,29 @@ class Commander:
 
     Args:
         microphone: the :class:`SimMicrophone` of a ``SimRobot`` (``robot.microphone``).
-        rng: picks voice, rate and loudness per sentence.
-        voices: espeak-ng voice names to choose from.
+        rng: picks voice, rate, pitch and loudness per sentence.
+        voices: :mod:`language.voices` names to choose from (``flite:slt``, ``en-us+f2``).
         rate_wpm: range of speaking rates (words per minute).
+        pitch: range of pitches (espeak-ng's 0-99 scale) drawn per sentence where the engine
+            allows it; None: each voice's own pitch, nothing drawn.
+
+    Raises:
+        InputError: an unknown voice name (the message lists the known ones).
+        DriverError: a voice's engine is not installed (the message names the Debian package).
     """
 
     def __init__(self, microphone: SimMicrophone, rng: np.random.Generator, voices: tuple[str, ...] = VOICES,
-                 rate_wpm: tuple[int, int] = (140, 180), gain: tuple[float, float] = (0.6, 1.0)) -> None:
+                 rate_wpm: tuple[int, int] = (140, 180), gain: tuple[float, float] = (0.6, 1.0),
+                 pitch: tuple[int, int] | None = None) -> None:
+        voices = tuple(voices)
+        if not voices:
+            raise InputError("the commander needs at least one voice")
+        for v in dict.fromkeys(voices):
+            check_voice(v)
         self._mic = microphone
         self._rng = rng
         self._voices = voices
+        self._pitch = pitch
         self._rates = rate_wpm
         self._gain = gain
         self.history: list[Utterance] = []
@@ -87,14 +107,15 @@ class Commander:
         """Schedule ``text`` to be heard from sim time ``at_ns``."""
         voice = self._voices[int(self._rng.integers(len(self._voices)))]
         rate = int(self._rng.integers(self._rates[0], self._rates[1] + 1))
-        return self._speak(text, at_ns, voice, rate)
+        pitch = None if self._pitch is None else int(self._rng.integers(self._pitch[0], self._pitch[1] + 1))
+        return self._speak(text, at_ns, voice, rate, pitch)
 
     def answer_questions(self, speaker: SimSpeaker, *, max_repeats: int = 3, reaction_s: float = 0.8,
                          slower_wpm: int = 15, min_rate_wpm: int = 120) -> None:
         """Repeat the last request whenever ``speaker`` (the robot) asks a question.
 
         The repeat starts ``reaction_s`` after the robot stops speaking, in the same voice,
-        ``slower_wpm`` slower each time (not below ``min_rate_wpm``); at most ``max_repeats``.
+        ``slower_wpm`` slower each time (not below ``min_rate_wpm``), same pitch; at most ``max_repeats``.
         """
         self._repeats_left = max_repeats
 
@@ -104,16 +125,16 @@ class Commander:
             self._repeats_left -= 1
             last = self.history[-1]
             at_ns = speaker.busy_until_ns + round(reaction_s * NS_PER_S)
-            self._speak(last.text, at_ns, last.voice, max(min_rate_wpm, last.rate_wpm - slower_wpm))
+            self._speak(last.text, at_ns, last.voice, max(min_rate_wpm, last.rate_wpm - slower_wpm), last.pitch)
 
         speaker.add_listener(hear)
 
-    def _speak(self, text: str, at_ns: int, voice: str, rate: int) -> Utterance:
+    def _speak(self, text: str, at_ns: int, voice: str, rate: int, pitch: int | None = None) -> Utterance:
         gain = float(self._rng.uniform(*self._gain))
-        audio = espeak(text, voice, rate)
+        audio = espeak(text, voice, rate, pitch=pitch)
         peak = float(np.max(np.abs(audio))) if len(audio) else 1.0
         self._mic.schedule(audio / max(peak, 1e-6), at_ns, gain)
-        utt = Utterance(text, at_ns, len(audio) / SAMPLE_RATE_HZ, voice, rate, voiced_end_s(audio))
+        utt = Utterance(text, at_ns, len(audio) / SAMPLE_RATE_HZ, voice, rate, voiced_end_s(audio), pitch)
         self.history.append(utt)
         log.info("commander says %r at %.2f s (voice %s, %d wpm)", text, at_ns / NS_PER_S, voice, rate)
         return utt
