@@ -46,6 +46,10 @@ class TrialRecord:
     to its first motion. ``rt_first_s`` counts from the end of the first request instead, so
     it includes the rounds of "Which object should I take you to?" and the repeats;
     ``requests`` is how many times the commander had said it by then.
+
+    ``voice`` is the commander's voice as ``engine:voice`` (:mod:`language.voices`;
+    ``espeak-ng:en-us+f2``), ``rate_wpm`` and ``pitch`` (espeak-ng's 0-99; None: the
+    voice's own) how it spoke the first request; repeats use the same voice and pitch.
     """
 
     seed: int
@@ -73,6 +77,9 @@ class TrialRecord:
     semantic_map: str = "mapping tour"
     rt_first_s: float | None = None
     requests: int = 1
+    voice: str | None = None
+    rate_wpm: int | None = None
+    pitch: int | None = None
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -4,9 +4,10 @@ Each trial is seeded from ``(seed, index)``, so trial *i* of a run is the same w
 worker runs it and in whatever order. The robot is placed at a random free pose of the
 ground-truth map, a random COCO label among the world's objects is requested with a
 template the intent training never saw (:mod:`evaluation.templates`), the simulated
-commander speaks it (espeak-ng), and ``trees/mission.yaml`` runs on the simulated robot
-with the real speech-to-text, intent classifier, perception, the semantic map of the
-world's mapping tour, localization on noisy odometry, planner and controller.
+commander speaks it (espeak-ng by default; ``--voices`` picks :mod:`language.voices`), and
+``trees/mission.yaml`` runs on the simulated robot with the real speech-to-text, intent
+classifier, perception, the semantic map of the world's mapping tour, localization on
+noisy odometry, planner and controller.
 
 Only this module (evaluation) reads the simulator's ground truth: the robot's true pose
 for the path and the end position, the collision count, and when the speech ended.
@@ -32,6 +33,7 @@ from evaluation.ground_truth import GroundTruthSpace, ObjectGoal, goal_of_object
 from evaluation.metrics import FailureCause, path_length_m, spl_term
 from evaluation.report import TrialRecord
 from evaluation.templates import SPOKEN_NAMES, phrase_request
+from language.voices import parse_voice
 from semnav.clock import NS_PER_S, SimClock
 from semnav.geometry import wrap_angle
 
@@ -57,6 +59,8 @@ class TrialConfig:
         semantic_map: where D comes from, written into every record: ``"mapping tour"``
             (the method) or :data:`evaluation.oracle.ORACLE_LABEL` (the ``--oracle-map``
             diagnostic; ``maps_dir`` then is the oracle folder).
+        voices: the commander's voices (:mod:`language.voices` names), one drawn per trial,
+            and its pitch too; None: :data:`sim.commander.VOICES` at their own pitch.
     """
 
     world: str = "apartment"
@@ -68,6 +72,7 @@ class TrialConfig:
     maps_dir: str | None = None
     log_dir: str | None = None
     semantic_map: str = "mapping tour"
+    voices: tuple[str, ...] | None = None
 
     def tree_path(self) -> Path:
         return Path(self.tree) if self.tree else Path(str(resources.files("trees") / "mission.yaml"))
@@ -198,7 +203,8 @@ def run_trial(plan: TrialPlan, config: TrialConfig, cache: WorldCache,
     clock = SimClock(0)
     services = Services(clock=clock, rng=np.random.default_rng(plan.seed))
     args = argparse.Namespace(world=config.world, say=plan.command, robot=None, seed=plan.seed,
-                              start=list(plan.start), maps=config.maps_dir, tree=str(config.tree_path()))
+                              start=list(plan.start), maps=config.maps_dir, tree=str(config.tree_path()),
+                              voice=config.voices)
     runtime.prepare(args, services, model_cache=cache.models)
     sim = runtime.sim_robot(services)
     start_pose = sim.ground_truth.pose
@@ -265,8 +271,16 @@ def run_trial(plan: TrialPlan, config: TrialConfig, cache: WorldCache,
         start_xy_yaw=plan.start, goal_xy=goal_xy, object_xy=obj_xy, end_xy=(float(end[0]), float(end[1])),
         duration_s=clock.now_ns() / NS_PER_S, tree_status=status.value,
         message=_last_feedback(built), trajectory_xy=trace.xy[::5] + trace.xy[-1:],
-        semantic_map=config.semantic_map,
+        semantic_map=config.semantic_map, **_voice_fields(services),
     )
+
+
+def _voice_fields(services: Any) -> dict[str, Any]:
+    """The commander's first request: its full ``engine:voice`` name, rate and pitch."""
+    first = services.config.get("utterance")
+    if first is None:
+        return {}
+    return {"voice": parse_voice(first.voice).spec, "rate_wpm": first.rate_wpm, "pitch": first.pitch}
 
 
 def _last_feedback(built: Any) -> str:

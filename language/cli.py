@@ -17,6 +17,7 @@ import os
 import sys
 from pathlib import Path
 
+from language.voices import voice_list
 from semnav.commands import EXIT_FAILURE, EXIT_INVALID, EXIT_OK, Command
 
 __all__ = ["COMMANDS"]
@@ -290,7 +291,11 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
                    help="the HuRIC corpus' 'en' folder (not shipped); not given = the HuRIC sets are skipped")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--speech", type=int, default=0, metavar="N",
-                   help="also synthesize N commands with espeak-ng and run them through whisper")
+                   help="also synthesize N commands (espeak-ng by default; see --voices) and run them through whisper")
+    p.add_argument("--voices", type=voice_list, default=None, metavar="V1,V2,...",
+                   help="--speech: the voices drawn per command, with rate and pitch where the engine allows: "
+                        "engine:voice (espeak-ng:en-us+f2, flite:slt, festival:cmu_us_slt_arctic_hts) or bare "
+                        "espeak-ng names (default: language.evaluate.SPEECH_VOICES, espeak-ng)")
     p.add_argument("--beam-size", type=int, default=5, help="whisper beam size for --speech (1: greedy)")
     p.add_argument("--window", choices=("speech", "full"), default="speech",
                    help="whisper window for --speech: the speech only (default) or faster-whisper's 30 s")
@@ -334,11 +339,23 @@ def _run_eval(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.progress import Progress
 
-    from language.evaluate import default_heldout, evaluate_speech, evaluate_text, huric_examples, rescore_speech
+    from language.evaluate import (
+        SPEECH_VOICES,
+        default_heldout,
+        evaluate_speech,
+        evaluate_text,
+        huric_examples,
+        rescore_speech,
+    )
     from language.intent import IntentClassifier
+    from language.voices import check_voice
     from semnav.errors import ConfigError, InputError, ModelError
 
     console = Console()
+    voices = args.voices or SPEECH_VOICES
+    if args.speech > 0:
+        for v in dict.fromkeys(voices):
+            check_voice(v)  # a missing engine fails before any model loads
     huric: list = []
     huric_other: list = []
     other = None
@@ -398,7 +415,7 @@ def _run_eval(args: argparse.Namespace) -> int:
                              else SlotRescorer(classifier, margin=args.rescore_margin))
         with Progress(console=console) as bar:
             task = bar.add_task("synthesize, recognise, classify", total=len(examples))
-            report = evaluate_speech(classifier, stt, tts, examples, rng,
+            report = evaluate_speech(classifier, stt, tts, examples, rng, voices=voices,
                                      progress=lambda done, total: bar.update(task, completed=done),
                                      use_alternatives=args.alternatives > 1, rescorers=rescorers)
         reports = {"whisper + classifier": report}

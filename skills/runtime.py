@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from language.voices import voice_list
 from semnav.clock import NS_PER_S
 from semnav.errors import ConfigError
 from semnav.geometry import Pose2D
@@ -45,6 +46,7 @@ __all__ = [
     "DEFAULT_WORLD",
     "DEFAULT_COMMAND",
     "add_run_arguments",
+    "COMMANDER_PITCH",
     "prepare",
     "sim_robot",
     "prepare_sim",
@@ -81,6 +83,8 @@ FUSION_FALLBACK = "off"
 FUSION_FALLBACK_MIN_CONFIDENCE = 0.0
 SIM_CAMERA_HZ = 3.0
 """Frame rate of the simulated D435i in missions (each frame is ray-cast on the CPU)."""
+COMMANDER_PITCH = (35, 65)
+"""Pitch range (espeak-ng's 0-99) the commander draws from when its voices are given (``--voice``)."""
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -97,6 +101,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                    help="simulated start pose in map (default: the world's spawn pose)")
     g.add_argument("--maps", default=None, metavar="DIR",
                    help="folder of mapping-tour results per world (default: the user cache)")
+    g.add_argument("--voice", type=voice_list, default=None, metavar="V[,V...]",
+                   help="the simulated commander's voice: engine:voice (espeak-ng:en-us+f2, flite:slt, "
+                        "festival:cmu_us_slt_arctic_hts) or a bare espeak-ng name; several, comma-separated, are "
+                        "drawn per sentence, and the pitch is drawn too where the engine allows "
+                        "(default: espeak-ng's sim.commander.VOICES at their own pitch)")
 
 
 @dataclass(frozen=True)
@@ -199,7 +208,8 @@ def prepare(args: argparse.Namespace, services: Any, *, model_cache: dict[str, A
         if touring and not maps.grid_path.is_file():
             export_world_map(world, maps)
         start = Pose2D(*args.start) if getattr(args, "start", None) else None
-        prepare_sim(services, world, say=None if touring else args.say, start=start, seed=args.seed, maps=maps)
+        prepare_sim(services, world, say=None if touring else args.say, start=start, seed=args.seed, maps=maps,
+                    voices=getattr(args, "voice", None))
     services.config["maps"] = maps
     if not touring and not maps.exist():
         raise ConfigError(f"no mapping tour for '{args.world}' in {maps.directory}: run "
@@ -215,9 +225,11 @@ def prepare(args: argparse.Namespace, services: Any, *, model_cache: dict[str, A
 
 
 def prepare_sim(services: Any, world: Any, *, say: str | None, start: Pose2D | None, seed: int,
-                maps: MapFiles, speech_at_s: float = SPEECH_START_S) -> Any:
+                maps: MapFiles, speech_at_s: float = SPEECH_START_S, voices: tuple[str, ...] | None = None) -> Any:
     """Put a :class:`sim.robot.SimRobot` in ``world`` on ``services`` with a commander saying ``say``.
 
+    The commander speaks in one of ``voices`` (:mod:`language.voices` names) with a pitch drawn
+    from :data:`COMMANDER_PITCH`; None: :data:`sim.commander.VOICES` at their own pitch.
     Returns the robot. The commander's first utterance (with its end time, ground truth for
     the evaluation's response time) is ``services.config["utterance"]``; when the robot asks a
     question the commander repeats it (:meth:`sim.commander.Commander.answer_questions`), and
@@ -235,7 +247,8 @@ def prepare_sim(services: Any, world: Any, *, say: str | None, start: Pose2D | N
     robot.start_camera()
     services.robot = robot
     if say:
-        commander = Commander(robot.microphone, np.random.default_rng(rng.integers(2**63)))
+        kw = {} if voices is None else {"voices": tuple(voices), "pitch": COMMANDER_PITCH}
+        commander = Commander(robot.microphone, np.random.default_rng(rng.integers(2**63)), **kw)
         at_ns = services.clock.now_ns() + round(speech_at_s * NS_PER_S)
         services.config["utterance"] = commander.say(say, at_ns)
         services.config["commander"] = commander  # its history holds the repeats too
