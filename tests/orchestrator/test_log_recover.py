@@ -89,9 +89,9 @@ def test_ctrl_c_or_kill_exits_130_with_a_complete_log(tmp_path: Path, signum: in
     assert run.result["ticks"] == len(run.ticks)
 
 
-@pytest.mark.parametrize("delay_s", [0.0, 0.03, 0.4])
-def test_kill_9_at_any_moment_keeps_the_config_and_the_tree(tmp_path: Path, delay_s: float) -> None:
-    """Killed as soon as the log has bytes (before the first tick), or a little later."""
+@pytest.mark.parametrize("when", ["log appears", "30 ms later", "first tick"])
+def test_kill_9_at_any_moment_keeps_the_config_and_the_tree(tmp_path: Path, when: str) -> None:
+    """Killed as soon as the log has bytes (before the first tick), a little later, or once it ticks."""
     log = tmp_path / "early.mcap"
     proc = start_run(tmp_path, log)
     try:
@@ -99,7 +99,10 @@ def test_kill_9_at_any_moment_keeps_the_config_and_the_tree(tmp_path: Path, dela
         while not (log.exists() and log.stat().st_size > 0):
             assert proc.poll() is None and time.monotonic() < deadline, "no log appeared"
             time.sleep(0.005)
-        time.sleep(delay_s)
+        if when == "30 ms later":
+            time.sleep(0.03)
+        elif when == "first tick":
+            wait_for_ticks(log, 1, proc)  # on disk within the recorder's flush interval of being written
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
@@ -108,5 +111,5 @@ def test_kill_9_at_any_moment_keeps_the_config_and_the_tree(tmp_path: Path, dela
     result = recover(log, tmp_path / "fixed.mcap")
     run = RunLog.read(tmp_path / "fixed.mcap")
     assert run.config is not None, result  # flushed before the modules load
-    if run.ticks or delay_s >= 0.4:
-        assert run.tree is not None and run.ticks, result  # flushed before the first tick, ticks within 1 s
+    if run.ticks or when == "first tick":
+        assert run.tree is not None and run.ticks, result  # the tree is flushed before the first tick
