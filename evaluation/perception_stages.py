@@ -384,6 +384,7 @@ def main(argv: list[str] | None = None) -> int:
         f"k={r['min_observations']} {r['precision']:.2f}/{r['recall']:.2f}" for r in run.sweep))
     console.print("lost at: " + ", ".join(f"{k} {v}" for k, v in Counter(o.lost_at for o in run.objects).items()))
     if args.save_map:
+        Path(args.save_map).parent.mkdir(parents=True, exist_ok=True)
         run.table.save(args.save_map)
         console.print(f"wrote the replayed D to {args.save_map}")
     if args.out:
