@@ -197,6 +197,19 @@ class TolerantReader:
         with open(self.path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
             yield from self._walk(mm)
 
+    def messages(self) -> Iterator[tuple[Schema | None, Channel, Message]]:
+        """Each message with its channel and schema (None for schemaless channels), in file order."""
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        for record in self.records():
+            if isinstance(record, Schema):
+                schemas.setdefault(record.id, record)
+            elif isinstance(record, Channel):
+                channels.setdefault(record.id, record)
+            elif isinstance(record, Message):
+                ch = channels[record.channel_id]
+                yield (schemas.get(ch.schema_id) if ch.schema_id else None), ch, record
+
     # -- the walk ------------------------------------------------------------------------
     def _walk(self, mm: mmap.mmap) -> Iterator[Schema | Channel | Message]:
         rep = self.report

@@ -31,7 +31,6 @@ from typing import IO, Any
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from google.protobuf.message import Message as ProtobufMessage
 from mcap.exceptions import EndOfFile
-from mcap.records import Channel, Message, Schema
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 from pydantic import BaseModel
@@ -335,8 +334,6 @@ def recover(broken: str | Path, fixed: str | Path, *, record_size_limit: int = 2
     if broken.resolve() == fixed.resolve():
         raise LogError("recover writes a new file: give a FIXED path different from BROKEN")
     reader = TolerantReader(broken, record_size_limit=record_size_limit)
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
     out_schema: dict[int, int] = {}
     out_channel: dict[int, int] = {}
     count = 0
@@ -347,24 +344,17 @@ def recover(broken: str | Path, fixed: str | Path, *, record_size_limit: int = 2
     with dst:
         writer = Writer(dst, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
         writer.start(profile=PROFILE, library=LIBRARY + " (recovered)")
-        for record in reader.records():
-            if isinstance(record, Schema):
-                schemas.setdefault(record.id, record)
-            elif isinstance(record, Channel):
-                channels.setdefault(record.id, record)
-            elif isinstance(record, Message):
-                ch = channels[record.channel_id]
-                if ch.id not in out_channel:
-                    sid = 0
-                    sc = schemas.get(ch.schema_id) if ch.schema_id else None
-                    if sc is not None:
-                        if sc.id not in out_schema:
-                            out_schema[sc.id] = writer.register_schema(sc.name, sc.encoding, sc.data)
-                        sid = out_schema[sc.id]
-                    out_channel[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, sid, ch.metadata)
-                writer.add_message(out_channel[ch.id], record.log_time, record.data, record.publish_time,
-                                   record.sequence)
-                count += 1
+        for sc, ch, record in reader.messages():
+            if ch.id not in out_channel:
+                sid = 0
+                if sc is not None:
+                    if sc.id not in out_schema:
+                        out_schema[sc.id] = writer.register_schema(sc.name, sc.encoding, sc.data)
+                    sid = out_schema[sc.id]
+                out_channel[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, sid, ch.metadata)
+            writer.add_message(out_channel[ch.id], record.log_time, record.data, record.publish_time,
+                               record.sequence)
+            count += 1
         writer.finish()
     rep = reader.report
     complete = rep.complete and not rep.damaged

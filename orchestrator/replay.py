@@ -22,11 +22,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.records import Channel, Message, Schema
 from mcap_protobuf.decoder import DecoderFactory
 
-from orchestrator.messages import TOPIC_CONFIG, TOPIC_RESULT, TOPIC_TICK, TOPIC_TREE
 from orchestrator.mcapread import ReadReport, TolerantReader
+from orchestrator.messages import TOPIC_CONFIG, TOPIC_RESULT, TOPIC_TICK, TOPIC_TREE
 from orchestrator.render import STATUS_MARK, unicode_tree
 from semnav.commands import EXIT_INVALID, EXIT_OK
 from semnav.errors import LogError
@@ -103,27 +102,18 @@ class LogReader:
         and :attr:`report` (:class:`~orchestrator.mcapread.ReadReport`).
         """
         wanted = set(topics) if topics is not None else None
-        schemas: dict[int, Schema] = {}
-        channels: dict[int, Channel] = {}
         factory = DecoderFactory()
         decoders: dict[int, Callable[[bytes], Any] | None] = {}
         self.damage = None
         self.complete = False
         reader = TolerantReader(self.path, record_size_limit=self.record_size_limit)
-        for record in reader.records():
-            if isinstance(record, Schema):
-                schemas.setdefault(record.id, record)
-            elif isinstance(record, Channel):
-                channels.setdefault(record.id, record)
-            elif isinstance(record, Message):
-                ch = channels[record.channel_id]
-                if wanted is not None and ch.topic not in wanted:
-                    continue
-                schema = schemas.get(ch.schema_id)
-                if ch.id not in decoders:
-                    decoders[ch.id] = factory.decoder_for(ch.message_encoding, schema)
-                yield LogMessage(ch.topic, record.log_time, record.sequence, schema.name if schema else "",
-                                 ch.message_encoding, record.data, decoders[ch.id])
+        for schema, ch, record in reader.messages():
+            if wanted is not None and ch.topic not in wanted:
+                continue
+            if ch.id not in decoders:
+                decoders[ch.id] = factory.decoder_for(ch.message_encoding, schema)
+            yield LogMessage(ch.topic, record.log_time, record.sequence, schema.name if schema else "",
+                             ch.message_encoding, record.data, decoders[ch.id])
         self.report = reader.report
         self.complete = reader.report.complete and not reader.report.damaged
         self.damage = None if self.complete else reader.report.describe()

@@ -22,7 +22,7 @@ from perception.types import Detection
 from semnav.coco import COCO_CLASSES
 from semnav.errors import MissingDependencyError, ModelError
 
-__all__ = ["export_onnx", "OnnxDetector", "load_detector", "detector_kind"]
+__all__ = ["export_onnx", "OnnxDetector", "load_detector", "detector_kind", "open_session"]
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +49,29 @@ def export_onnx(detector: TorchDetector, path: str | Path) -> Path:
         e.key, e.value = k, v
     onnx.save(m, str(p))
     return p
+
+
+def open_session(path: Path, threads: int) -> Any:
+    """An onnxruntime CPU session of a detector file, ``threads`` intra-op threads.
+
+    Raises:
+        ModelError: the file is missing or not a model onnxruntime can load.
+        MissingDependencyError: onnxruntime is not installed.
+    """
+    try:
+        import onnxruntime as ort
+    except ImportError as e:
+        raise MissingDependencyError("onnxruntime", purpose="running ONNX detectors") from e
+    if not path.is_file():
+        raise ModelError(f"detector model {path} does not exist")
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = threads
+    so.inter_op_num_threads = 1
+    so.log_severity_level = 3
+    try:
+        return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    except Exception as e:  # onnxruntime raises its own Fail/InvalidProtobuf types
+        raise ModelError(f"{path} is not an ONNX model onnxruntime can load ({type(e).__name__}: {e})") from e
 
 
 def _names_from_metadata(meta: dict[str, str]) -> tuple[str, ...] | None:
@@ -91,21 +114,8 @@ class OnnxDetector:
         threads: int = 1,
         class_names: tuple[str, ...] | None = None,
     ) -> None:
-        try:
-            import onnxruntime as ort
-        except ImportError as e:
-            raise MissingDependencyError("onnxruntime", purpose="running ONNX detectors") from e
         p = Path(path)
-        if not p.is_file():
-            raise ModelError(f"detector model {p} does not exist")
-        so = ort.SessionOptions()
-        so.intra_op_num_threads = threads
-        so.inter_op_num_threads = 1
-        so.log_severity_level = 3
-        try:
-            self.session = ort.InferenceSession(str(p), so, providers=["CPUExecutionProvider"])
-        except Exception as e:  # onnxruntime raises its own Fail/InvalidProtobuf types
-            raise ModelError(f"{p} is not an ONNX model onnxruntime can load ({type(e).__name__}: {e})") from e
+        self.session = open_session(p, threads)
         inputs = self.session.get_inputs()
         outputs = self.session.get_outputs()
         if len(inputs) != 1 or len(inputs[0].shape) != 4 or len(outputs) < 2:

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from perception.detector import MAX_IMAGE_PIXELS, nms
 from perception.types import Detection
 from semnav.coco import COCO_CLASSES
-from semnav.errors import InputError, MissingDependencyError, ModelError
+from semnav.errors import InputError, ModelError
 
 if TYPE_CHECKING:
     import torch
@@ -266,21 +266,10 @@ class BoxDetector:
     """
 
     def __init__(self, path: str | Path, conf_thr: float = 0.3, iou_thr: float = 0.6, threads: int = 1) -> None:
-        try:
-            import onnxruntime as ort
-        except ImportError as e:
-            raise MissingDependencyError("onnxruntime", purpose="running ONNX detectors") from e
+        from perception.onnx_runtime import open_session
+
         p = Path(path)
-        if not p.is_file():
-            raise ModelError(f"detector model {p} does not exist")
-        so = ort.SessionOptions()
-        so.intra_op_num_threads = threads
-        so.inter_op_num_threads = 1
-        so.log_severity_level = 3
-        try:
-            self.session = ort.InferenceSession(str(p), so, providers=["CPUExecutionProvider"])
-        except Exception as e:  # onnxruntime raises its own Fail/InvalidProtobuf types
-            raise ModelError(f"{p} is not an ONNX model onnxruntime can load ({type(e).__name__}: {e})") from e
+        self.session = open_session(p, threads)
         meta = self.session.get_modelmeta().custom_metadata_map
         self.kind = meta.get("semnav_kind", "")
         if self.kind not in SPECS:

@@ -271,6 +271,51 @@ def resolve_device(name: str) -> str:
     return name
 
 
+class _Schedule:
+    """A detector run's clock: the budget (wall time, or steps), the warm cosine learning rate, the loss EMA.
+
+    Shared by :func:`train_detector` and :func:`train_pretrained`: lr(step) is
+    ``lr * (0.02 + 0.98 * (1 + cos(pi * f)) / 2) * min(1, (step + 1) / 30)`` with ``f`` the
+    fraction of the steps (or of the wall time) done.
+    """
+
+    def __init__(self, lr: float, minutes: float, steps: int | None, progress: Progress | None) -> None:
+        import time
+
+        self.lr, self.steps, self.progress = lr, steps, progress
+        self.budget = minutes * 60.0
+        self.t0 = time.monotonic()
+        self.step, self.seen, self.ema = 0, 0, None
+
+    def elapsed(self) -> float:
+        import time
+
+        return time.monotonic() - self.t0
+
+    def next(self, opt: Any) -> bool:
+        """Set the step's learning rate; False when the budget is spent."""
+        frac_t = self.elapsed() / self.budget
+        if frac_t >= 1.0 or (self.steps is not None and self.step >= self.steps):
+            return False
+        frac = min(self.step / self.steps if self.steps is not None else frac_t, 1.0)
+        for g in opt.param_groups:
+            g["lr"] = self.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * frac))) * min(1.0, (self.step + 1) / 30)
+        return True
+
+    def done_step(self, loss: Any, images: int) -> None:
+        """Count a step of ``images`` and report its loss."""
+        self.step += 1
+        self.seen += images
+        lv = float(loss.detach())
+        self.ema = lv if self.ema is None else 0.95 * self.ema + 0.05 * lv
+        if self.progress is not None:
+            done = self.step / self.steps if self.steps is not None else self.elapsed() / self.budget
+            self.progress(self.step, min(done, 1.0), f"loss {self.ema:.3f}")
+
+    def report(self) -> TrainReport:
+        return TrainReport(self.step, self.elapsed(), float(self.ema or 0.0), self.seen)
+
+
 def train_detector(
     cache: dict[str, NDArray],
     out_path: Path,
@@ -295,7 +340,6 @@ def train_detector(
     either way). With ``steps`` the cosine schedule runs over that many steps (the same run
     on any machine) and ``minutes`` only caps the wall time.
     """
-    import time
 
     import torch
     from torch.nn import functional as F
@@ -325,17 +369,9 @@ def train_detector(
     ys = (torch.arange(H // 4, device=dev).view(1, -1, 1) + 0.5).float()
     xs = (torch.arange(W // 4, device=dev).view(1, 1, -1) + 0.5).float()
     batches = _Prefetch(_detector_batches(colors, targets, rng, batch, zoom), prefetch)
-    t0 = time.monotonic()
-    budget = minutes * 60.0
-    step, seen, ema = 0, 0, None
+    sched = _Schedule(lr, minutes, steps, progress)
     try:
-        while True:
-            elapsed = (time.monotonic() - t0) / budget
-            if elapsed >= 1.0 or (steps is not None and step >= steps):
-                break
-            frac = min(step / steps if steps is not None else elapsed, 1.0)
-            for g in opt.param_groups:
-                g["lr"] = lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * frac))) * min(1.0, (step + 1) / 30)
+        while sched.next(opt):
             imgs, tgts = batches.next()
             x = (torch.from_numpy(imgs).to(dev).float() / 255.0).permute(0, 3, 1, 2)
             tb = [torch.from_numpy(b).to(dev) for b, _, _ in tgts]
@@ -379,18 +415,12 @@ def train_detector(
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
-            step += 1
-            seen += batch
-            lv = float(loss.detach())
-            ema = lv if ema is None else 0.95 * ema + 0.05 * lv
-            if progress is not None:
-                done = step / steps if steps is not None else (time.monotonic() - t0) / budget
-                progress(step, min(done, 1.0), f"loss {ema:.3f}")
+            sched.done_step(loss, batch)
     finally:
         batches.close()
     model.to("cpu").eval()
     TorchDetector(model, cfg).save(out_path)
-    return TrainReport(step, time.monotonic() - t0, float(ema or 0.0), seen)
+    return sched.report()
 
 
 def pointnet_targets(
@@ -613,7 +643,6 @@ def train_pretrained(
     input side (default the graph's 512; the network is fully convolutional). Same schedule
     and augmentation as :func:`train_detector`.
     """
-    import time
 
     import torch
 
@@ -647,19 +676,11 @@ def train_pretrained(
     S, grid = spec.size, spec.size // 4
     targets = [detector_targets(inst[i], classes[i]) for i in range(n)]
     batches = _Prefetch(_detector_batches(colors, targets, rng, batch, zoom), prefetch)
-    t0 = time.monotonic()
-    budget = minutes * 60.0
-    step, seen, ema = 0, 0, None
     yy, xx = torch.meshgrid(torch.arange(grid, device=dev).float() * 4, torch.arange(grid, device=dev).float() * 4,
                             indexing="ij")
+    sched = _Schedule(lr, minutes, steps, progress)
     try:
-        while True:
-            elapsed = (time.monotonic() - t0) / budget
-            if elapsed >= 1.0 or (steps is not None and step >= steps):
-                break
-            frac = min(step / steps if steps is not None else elapsed, 1.0)
-            for g in opt.param_groups:
-                g["lr"] = lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * frac))) * min(1.0, (step + 1) / 30)
+        while sched.next(opt):
             imgs, tgts = batches.next()
             xs, heats, boxes_t, wts = [], [], [], []
             for img, (b, c, _m) in zip(imgs, tgts, strict=True):
@@ -691,21 +712,15 @@ def train_pretrained(
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, 10.0)
             opt.step()
-            step += 1
-            seen += batch
-            lv = float(loss.detach())
-            ema = lv if ema is None else 0.95 * ema + 0.05 * lv
-            if progress is not None:
-                done = step / steps if steps is not None else (time.monotonic() - t0) / budget
-                progress(step, min(done, 1.0), f"loss {ema:.3f}")
+            sched.done_step(loss, batch)
     finally:
         batches.close()
     model.to("cpu").eval()
     files = [graph.path] + sorted({graph.path.parent / p for p in _shard_names(graph.path)})
     meta = source_metadata(spec, files)
-    meta["semnav_finetune"] = json.dumps({"size": spec.size, "steps": step, "images": seen, "batch": batch, "lr": lr,
-                                          "seed": seed,
-                                          "heads_only": heads_only, "seconds": round(time.monotonic() - t0)})
+    meta["semnav_finetune"] = json.dumps({"size": spec.size, "steps": sched.step, "images": sched.seen, "batch": batch,
+                                          "lr": lr, "seed": seed, "heads_only": heads_only,
+                                          "seconds": round(sched.elapsed())})
     write_onnx(model, spec, out_path, meta)
-    return TrainReport(step, time.monotonic() - t0, float(ema or 0.0), seen)
+    return sched.report()
 
