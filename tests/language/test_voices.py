@@ -30,8 +30,9 @@ EVERY_ENGINE = ("espeak-ng:en-us+f2", *KNOWN_VOICES)
 def _needs(spec: str) -> None:
     v = parse_voice(spec)
     engine = ENGINES[v.engine]
-    if shutil.which(engine.program) is None:
-        pytest.skip(f"{engine.program} is not installed (apt-get install {engine.package_of(v.name)}; .ci/setup does)")
+    # .ci/setup installs every engine: a missing one is a setup fault, not a reason to skip
+    assert shutil.which(engine.program) is not None, (
+        f"{engine.program} is not installed: apt-get install {engine.package_of(v.name)} (.ci/setup does)")
 
 
 def _voiced_s(audio: np.ndarray, rate: int = 16_000) -> float:
